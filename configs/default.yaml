@@ -64,7 +64,7 @@ control:                        # docs/control.md
     clearance_max_m: 3.0
     mode: nonholonomic
 learning:
-  gamma: 0.99
+  gamma: 0.97                   # per transition (0.5 s: dataset.ticks_per_transition ticks)
   batch_size: 256
   # Networks after Fig. 4 (conv trunk fixed, see spot_vapor/learning/networks.py); docs/learning.md.
   network:
@@ -104,6 +104,7 @@ learning:
     goal_min_m: 8.0
     goal_max_m: 20.0
     max_episode_ticks: 1200
+    ticks_per_transition: 5      # s -> s' spans 0.5 s: the planner's dt and command duration
     action_scale: null           # null: from control.limits -> (0.7 m/s, 0.5 m/s, 0.7 rad/s)
     on_bad_log: skip             # skip (warn, count, list) or error
   # Eqs. 7-10, scaled so rewards stay O(0.1)-O(10) per step.
@@ -111,10 +112,11 @@ learning:
     beta1: 1.0                   # r_goal
     beta2: 1.0                   # r_veg
     beta3: 1.0                   # r_energy
-    lambda1: 0.1                 # r_goal = lambda1 d_tot / d_g while d_g > d_th ...
-    lambda2: 10.0                # ... and lambda2 once within d_th
+    lambda1: 0.01                # r_goal = lambda1 d_tot / d_g while d_g > d_th ...
+    lambda2: 40.0                # ... and lambda2 once within d_th (above the value of hovering near the goal)
     d_th_m: 1.0
     veg_radii_m: [0.5, 1.5, 2.5]
-    eta: [0.15, 0.10, 0.05]      # eta1 > eta2 > eta3, on C_i in [0, 100]: r_veg ~ -0.6 mean, -7 worst in sim
-    epsilon: 0.05                # r_energy = -epsilon I_b (A)
-    collision_penalty: 100.0     # not in the paper: subtracted on a collision terminal (0 = the paper); > mean|r|/(1-gamma)
+    eta: [0.04, 0.025, 0.0125]   # eta1 > eta2 > eta3, on C_i in [0, 100]
+    epsilon: 0.01                # r_energy = -epsilon I_b (A)
+    progress_weight: 3.0         # not in the paper: + kappa (d_g(t) - d_g(t+1)), potential-based shaping (0 = the paper)
+    collision_penalty: 150.0     # not in the paper: subtracted on a collision terminal (0 = the paper)

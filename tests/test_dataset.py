@@ -49,7 +49,10 @@ def _write_log(path, ticks=600, contact=(), source="sim", commands=True, footer=
 
 @pytest.fixture()
 def config():
-    return load_config(overrides={"learning.dataset.episodes_per_run": 12, "perception.map_size": N})
+    # One-tick transitions: the hand checks below compare each transition with the reward functions at one tick;
+    # test_k_tick_transitions_are_sums_of_one_tick_transitions covers the default k.
+    return load_config(overrides={"learning.dataset.episodes_per_run": 12, "perception.map_size": N,
+                                  "learning.dataset.ticks_per_transition": 1})
 
 
 def _build(tmp_path, config, seed=0, name="ds.npz", **log_kw):
@@ -119,7 +122,8 @@ def test_terminal_on_collision_with_a_solid_object(tmp_path, config):
             assert a["done"][rows[-1]]
             r, _ = total_reward(np.linalg.norm(a["next_goal"][rows[-1:]], axis=1), a["d_tot"][rows[-1:]],
                                 np.full((1, N, N), np.float16((300 % 50) / 5), np.float32), np.array([6.0 + 300 % 7]),
-                                np.array([True]), neighbourhood_masks(N, 0.25, rc.veg_radii_m), rc)
+                                np.array([True]), neighbourhood_masks(N, 0.25, rc.veg_radii_m), rc,
+                                d_prev=np.linalg.norm(a["goal"][rows[-1:]], axis=1))
             assert a["reward"][rows[-1]] == pytest.approx(r[0], rel=1e-5)
     assert crossing == summary["terminal_collision"]
 
@@ -131,9 +135,39 @@ def test_rewards_match_the_reward_functions_at_the_next_tick(tmp_path, config):
     nt = a["next_tick"]
     masks = neighbourhood_masks(N, 0.25, rc.veg_radii_m)
     r, terms = total_reward(np.linalg.norm(a["next_goal"], axis=1), a["d_tot"], (nt % 50 / 5).astype(np.float16)[:, None, None] *
-                            np.ones((1, N, N)), 6.0 + nt % 7, np.zeros(len(nt), bool), masks, rc)
+                            np.ones((1, N, N)), 6.0 + nt % 7, np.zeros(len(nt), bool), masks, rc,
+                            d_prev=np.linalg.norm(a["goal"], axis=1))
     np.testing.assert_allclose(a["reward"], r, rtol=1e-4, atol=1e-5)
-    assert np.abs(a["reward"]).max() <= 20.0        # O(1)-O(10), never thousands
+    # O(1)-O(10) per step, never thousands; the one-off terminals (lambda2, the collision penalty) aside
+    terminal = a["done"]
+    assert np.abs(a["reward"][~terminal]).max() <= 10.0
+    assert np.abs(a["reward"]).max() <= max(rc.lambda2, rc.collision_penalty) + 10.0
+
+
+def test_k_tick_transitions_are_sums_of_one_tick_transitions(tmp_path, config):
+    """The default k-tick transitions (0.5 s) span t -> min(t + k, terminal): the reward is the sum of the one-tick
+    rewards over the span, the action the mean command, done only at the terminal; the same episodes are drawn."""
+    k = 5
+    contact = set(range(300, 306))
+    one, _ = _build(tmp_path, config, name="k1.npz", contact=contact)
+    multi, _ = _build(tmp_path, load_config(overrides={"learning.dataset.episodes_per_run": 12,
+                                                       "perception.map_size": N}), name="k5.npz")
+    assert load_config().learning.dataset.ticks_per_transition == k
+    a1, a5 = one.arrays, multi.arrays
+    np.testing.assert_array_equal(a1["tick"], a5["tick"])          # a transition starts at every tick
+    for ep in np.unique(a5["episode"]):
+        rows = np.flatnonzero(a5["episode"] == ep)
+        end = a1["next_tick"][rows[-1]]
+        np.testing.assert_array_equal(a5["next_tick"][rows], np.minimum(a5["tick"][rows] + k, end))
+        assert a5["done"][rows[-1]] and not a5["done"][rows[:-k]].any()
+        np.testing.assert_array_equal(a5["done"][rows], a5["next_tick"][rows] == end)
+        for j, row in enumerate(rows):
+            span = rows[j:j + min(k, len(rows) - j)]
+            assert a5["reward"][row] == pytest.approx(a1["reward"][span].sum(), rel=1e-4, abs=1e-4)
+            np.testing.assert_allclose(a5["reward_terms"][row], a1["reward_terms"][span].sum(axis=0), rtol=1e-4,
+                                       atol=1e-4)
+            np.testing.assert_allclose(a5["action"][row], a1["action"][span].mean(axis=0), atol=1e-6)
+            np.testing.assert_allclose(a5["next_goal"][row], a1["next_goal"][span[-1]], atol=1e-5)
 
 
 def test_actions_normalised_by_the_velocity_limits(tmp_path, config):
@@ -201,7 +235,7 @@ def test_sampler_batch_shapes_ranges_and_goal_maps(tmp_path, config):
     expected = goal_maps(a["goal"][idx], a["d_tot"][idx], N, 0.25, 100.0)
     np.testing.assert_allclose(b.maps[:, 2].numpy(), expected)
     np.testing.assert_allclose(b.maps[:, 0].numpy(), a["intensity"][a["tick"][idx]].astype(np.float32))
-    assert len(ds) == len(a["tick"]) and ds.meta["format"] == "spot-vapor-dataset/1"
+    assert len(ds) == len(a["tick"]) and ds.meta["format"] == "spot-vapor-dataset/2"
     assert ds.meta["stability_model"]["format"] == "spot-vapor-stability-pca/1"
 
 

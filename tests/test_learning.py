@@ -261,7 +261,7 @@ def _tiny_dataset_file(path, transitions=40, ticks=30):
         "action": rng.uniform(-1, 1, (transitions, 3)).astype(np.float32),
         "reward": rng.uniform(-1, 1, transitions).astype(np.float32),
         "done": rng.uniform(size=transitions) < 0.1,
-        "reward_terms": np.zeros((transitions, 3), np.float32),
+        "reward_terms": np.zeros((transitions, 4), np.float32),
         "episode": np.zeros(transitions, np.int64),
     }
     meta = {"format": DATASET_FORMAT, "perception": {"map_size": N, "cell_size_m": 0.25, "goal_weight": 100.0},

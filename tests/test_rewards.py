@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from spot_vapor.learning.config import RewardConfig
-from spot_vapor.learning.rewards import neighbourhood_masks, r_energy, r_goal, r_veg, total_reward
+from spot_vapor.learning.rewards import neighbourhood_masks, r_energy, r_goal, r_progress, r_veg, total_reward
 
 N, BETA = 40, 0.25
 
@@ -61,16 +61,44 @@ def test_r_veg_matches_hand_computation():
 
 
 def test_r_energy_and_total():
-    cfg = RewardConfig(beta1=2.0, beta2=0.5, beta3=1.5, epsilon=0.05, collision_penalty=10.0)
+    cfg = RewardConfig(beta1=2.0, beta2=0.5, beta3=1.5, lambda1=0.1, lambda2=10.0, epsilon=0.05, collision_penalty=10.0)
     assert r_energy(np.array([10.0]), cfg)[0] == pytest.approx(-0.5)
     masks = neighbourhood_masks(N, BETA, cfg.veg_radii_m)
     maps = np.full((2, N, N), 20.0)
     total, terms = total_reward(np.array([4.0, 0.5]), np.array([12.0, 12.0]), maps, np.array([10.0, 10.0]),
                                 np.array([False, True]), masks, cfg)
     veg = -sum(cfg.eta) * 20.0
-    np.testing.assert_allclose(terms[0], [0.3, veg, -0.5], rtol=1e-6)
+    np.testing.assert_allclose(terms[0], [0.3, veg, -0.5, 0.0], rtol=1e-6)
     assert total[0] == pytest.approx(2.0 * 0.3 + 0.5 * veg + 1.5 * -0.5, rel=1e-6)
     assert total[1] == pytest.approx(2.0 * 10.0 + 0.5 * veg + 1.5 * -0.5 - 10.0, rel=1e-6)
+
+
+def test_progress_shaping_pays_metres_gained_towards_the_goal():
+    cfg = RewardConfig(lambda1=0.1, lambda2=10.0, progress_weight=3.0, epsilon=0.0)
+    # 0.2 m closer: +0.6; 0.1 m further: -0.3; standing still: 0
+    np.testing.assert_allclose(r_progress(np.array([5.0, 5.0, 5.0]), np.array([4.8, 5.1, 5.0]), cfg),
+                               [0.6, -0.3, 0.0], atol=1e-12)
+    masks = neighbourhood_masks(N, BETA, cfg.veg_radii_m)
+    total, terms = total_reward(np.array([4.8]), np.array([12.0]), np.zeros((1, N, N)), np.array([0.0]),
+                                np.array([False]), masks, cfg, d_prev=np.array([5.0]))
+    np.testing.assert_allclose(terms[0], [0.1 * 12 / 4.8, 0.0, 0.0, 0.6], rtol=1e-6)
+    assert total[0] == pytest.approx(0.25 + 0.6, rel=1e-6)
+
+
+def test_default_rewards_make_a_crash_the_worst_outcome_and_reaching_beat_hovering():
+    """The scale argument of RewardConfig's docstring, on its defaults: the collision penalty exceeds the discounted
+    cost of 5 s through the heaviest vegetation of the sim dataset (C_i 25 all round: r_veg -10 per transition, the
+    dataset's worst) - long enough to leave a patch - and lambda2 (reaching) exceeds hovering just
+    outside d_th at the start of a 20 m episode, net of the vegetation-free energy cost of standing (4.3 A)."""
+    from spot_vapor.config import load_config
+
+    config = load_config()
+    rc, gamma, k = config.learning.rewards, config.learning.gamma, config.learning.dataset.ticks_per_transition
+    masks = neighbourhood_masks(N, BETA, rc.veg_radii_m)
+    heavy = -k * r_veg(np.full((1, N, N), 25.0), masks, rc)[0] - k * r_energy(np.array([8.0]), rc)[0]
+    assert rc.collision_penalty > heavy * (1 - gamma ** 10) / (1 - gamma)
+    hover = k * (r_goal(np.array([1.05]), np.array([20.0]), rc)[0] + r_energy(np.array([4.3]), rc)[0])
+    assert rc.lambda2 > hover / (1 - gamma)
 
 
 def test_config_rejects_the_wrong_eta_ordering():

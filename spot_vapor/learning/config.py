@@ -217,25 +217,31 @@ class RewardConfig:
     Eq. 9: r_veg = -sum_k eta_k mean_{A_k} C_i, A_k the intensity-map cells whose centres lie within veg_radii_m[k]
     of the robot (C_i in [0, 100]).
     Eq. 10: r_energy = -epsilon I_b (I_b in A).
-    ``collision_penalty`` is not in the paper: it is subtracted on the terminal collision transition, because a
-    terminal that cuts off a stretch of negative vegetation/energy rewards would otherwise look attractive. 0 gives
-    the paper's reward. It must exceed the discounted cost of carrying on, about mean|r| / (1 - gamma): on the
-    first full sim dataset (125 min, 50 worlds) mean r = -1.05 per step with gamma 0.99, i.e. ~-100 for living on,
-    so a penalty of 10 made crashing into a tree the cheapest way out of an episode; 100 makes it the dearest.
+    ``collision_penalty`` and ``progress_weight`` are not in the paper. The penalty is subtracted on the terminal
+    collision step, because a terminal that cuts off a stretch of negative vegetation/energy rewards would otherwise
+    look attractive: it must exceed the discounted cost of carrying on. ``progress_weight`` (kappa) adds
+    kappa (d_g(t) - d_g(t+1)) per step (learning/rewards.py: potential-based, so optimal behaviour is unchanged).
+    0 for both gives the paper's reward.
+
+    Scale, measured on the 125-minute, 50-world sim dataset (docs/learning.md): the first weights (lambda1 0.1,
+    lambda2 10, eta 0.15/0.10/0.05, epsilon 0.05) gave -1.2 per tick on average, so living on cost about as much as a
+    crash (-100) and hovering near a goal (lambda1 d_tot / d_g per tick, forever) paid more than reaching it
+    (lambda2 once). These weights give about -0.35 per tick of vegetation and energy cost, a crash clearly the
+    dearest outcome, lambda2 above the value of hovering, and goal progress worth kappa per metre.
     """
 
     beta1: float = 1.0
     beta2: float = 1.0
     beta3: float = 1.0
-    lambda1: float = 0.1
-    lambda2: float = 10.0
+    lambda1: float = 0.01
+    lambda2: float = 40.0
     d_th_m: float = 1.0
     veg_radii_m: tuple[float, float, float] = (0.5, 1.5, 2.5)
-    # Measured on the first collected sim runs: r_veg mean -0.6, std 1.2, worst -7 with these weights, i.e. the same
-    # order as r_energy (-0.36) and the per-step r_goal (0.1-2). (The body hides most of A_1 from the LiDAR.)
-    eta: tuple[float, float, float] = (0.15, 0.10, 0.05)
-    epsilon: float = 0.05
-    collision_penalty: float = 100.0
+    # C_i in [0, 100]; the body hides most of A_1 from the LiDAR.
+    eta: tuple[float, float, float] = (0.04, 0.025, 0.0125)
+    epsilon: float = 0.01
+    progress_weight: float = 3.0
+    collision_penalty: float = 150.0
 
     def validate(self):
         problems = []
@@ -249,6 +255,8 @@ class RewardConfig:
             problems.append(("epsilon", "must be >= 0"))
         if self.collision_penalty < 0:
             problems.append(("collision_penalty", "must be >= 0 (it is subtracted)"))
+        if self.progress_weight < 0:
+            problems.append(("progress_weight", "must be >= 0"))
         return problems
 
 
@@ -263,8 +271,13 @@ class DatasetConfig:
     episodes_per_run: int = 40
     goal_min_m: float = 8.0
     goal_max_m: float = 20.0
-    # An episode is at most this many transitions (a goal further along the log than this is not drawn).
+    # An episode is at most this many ticks (a goal further along the log than this is not drawn).
     max_episode_ticks: int = 1200
+    # Each transition spans this many logged ticks: s at tick t, s' at t + k (or the terminal tick, if sooner), the
+    # action is the mean command over the span, the reward the sum of the per-tick rewards. 5 ticks = 0.5 s at 10 Hz,
+    # the planner's dt_s and command duration: Q(s, a) then scores "hold a for 0.5 s", the planner's question, and the
+    # effect of an action on s' is 5x larger than at one tick (a larger action gap for the critic to learn).
+    ticks_per_transition: int = 5
     # action_scale (vx, vy, wz): null -> from control.limits (max(|vx_min|, vx_max), vy_max, wz_max), so dataset
     # actions in [-1, 1] mean the same as the planner's candidates.
     action_scale: tuple[float, float, float] | None = None
@@ -279,6 +292,8 @@ class DatasetConfig:
             problems.append(("goal_min_m", "need 0 < goal_min_m < goal_max_m"))
         if self.max_episode_ticks < 2:
             problems.append(("max_episode_ticks", "must be >= 2"))
+        if self.ticks_per_transition < 1:
+            problems.append(("ticks_per_transition", "must be >= 1"))
         if self.action_scale is not None and not all(s > 0 for s in self.action_scale):
             problems.append(("action_scale", "must be > 0"))
         if self.on_bad_log not in ("skip", "error"):
@@ -288,7 +303,8 @@ class DatasetConfig:
 
 @dataclass
 class LearningConfig:
-    gamma: float = 0.99
+    # Discount per transition (dataset.ticks_per_transition ticks: 0.5 s by default; 0.97 ~ 0.994 per 0.1 s tick).
+    gamma: float = 0.97
     batch_size: int = 256
     network: NetworkConfig = field(default_factory=NetworkConfig)
     cql: CQLConfig = field(default_factory=CQLConfig)

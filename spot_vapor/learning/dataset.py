@@ -1,19 +1,23 @@
-"""Goal-conditioned offline-RL datasets: the file (`spot-vapor-dataset/1`), its batch sampler, and building it from
+"""Goal-conditioned offline-RL datasets: the file (`spot-vapor-dataset/2`), its batch sampler, and building it from
 raw driving logs (paper section III.B).
 
 Building (``build_dataset``): per run, ``episodes_per_run`` episodes, each a random start tick and a goal tick later
 in the same run whose straight-line distance from the start position is 8-20 m (DatasetConfig). The episode's
-transitions run from the start tick to the first tick within d_th of the goal (terminal, "reached") or the first tick
-in contact with a solid object (terminal, "collision"), whichever comes first. Transition t -> t+1 has
+ticks run from the start tick to the first tick within d_th of the goal (terminal, "reached") or the first tick in
+contact with a solid object (terminal, "collision"), whichever comes first. With k = ticks_per_transition (5 = 0.5 s
+at 10 Hz), a transition starts at every tick t of the episode and spans t -> t' = min(t + k, terminal tick):
     s  = (C_i(t), C_h(t), C_g(goal in body frame at t, d_tot); S_p(t))
-    a  = commanded velocity at t / action_scale, clipped to [-1, 1] (measured velocity where a log has no command)
-    r  = eq. 7 at t+1 (learning/rewards.py), minus collision_penalty on a collision terminal
-    s' = the same at t+1;  done = reached or collision at t+1.
+    a  = mean commanded velocity over ticks t .. t'-1 / action_scale, clipped to [-1, 1] (measured velocity where
+         a log has no command)
+    r  = sum over ticks t+1 .. t' of eq. 7 + progress shaping at that tick (learning/rewards.py), minus
+         collision_penalty on a collision terminal
+    s' = the same at t';  done = reached or collision at t'.
+The discount learning.gamma applies per transition. k = 1 gives one-tick transitions.
 
 Storage: maps and S_p are stored once per TICK (never per episode): ``intensity``, ``height`` (T, n, n) float16 in
 [0, 100] exactly as perception made them when the log was written, ``prop`` (T, 2) float32 S_p computed here with
 perception's StabilityTracker over the logged states. Per transition: global tick and next tick, goal (2,) in the body
-frame at both ticks, d_tot, action (3,), reward, done, the unweighted reward terms (3,) and the episode index. The
+frame at both ticks, d_tot, action (3,), reward, done, the unweighted reward terms (4,) and the episode index. The
 sampler makes the goal maps per batch with perception's ``goal_maps`` (the same function the live loop uses).
 
 File: one .npz written atomically (temp + os.replace). ``meta`` (JSON inside the file) holds the format version, the
@@ -36,14 +40,14 @@ import torch
 
 from spot_vapor.config import ConfigError
 
-DATASET_FORMAT = "spot-vapor-dataset/1"
+DATASET_FORMAT = "spot-vapor-dataset/2"      # /2: k-tick transitions, four reward terms
 
 # Arrays every dataset file holds: name -> (dtype, trailing shape; "n" is the map size).
 _TICK_ARRAYS = {"intensity": (np.float16, ("n", "n")), "height": (np.float16, ("n", "n")),
                 "prop": (np.float32, (2,))}
 _TRANSITION_ARRAYS = {"tick": (np.int64, ()), "next_tick": (np.int64, ()), "goal": (np.float32, (2,)),
                       "next_goal": (np.float32, (2,)), "d_tot": (np.float32, ()), "action": (np.float32, (3,)),
-                      "reward": (np.float32, ()), "done": (np.bool_, ()), "reward_terms": (np.float32, (3,)),
+                      "reward": (np.float32, ()), "done": (np.bool_, ()), "reward_terms": (np.float32, (4,)),
                       "episode": (np.int64, ())}
 
 
@@ -181,7 +185,7 @@ def synthetic_dataset(ticks: int = 2000, transitions: int = 10000, map_size: int
         "d_tot": rng.uniform(8, 20, transitions).astype(np.float32),
         "action": rng.uniform(-1, 1, (transitions, 3)).astype(np.float32),
         "reward": rng.normal(0, 1, transitions).astype(np.float32),
-        "done": rng.random(transitions) < 0.01, "reward_terms": np.zeros((transitions, 3), np.float32),
+        "done": rng.random(transitions) < 0.01, "reward_terms": np.zeros((transitions, 4), np.float32),
         "episode": np.zeros(transitions, np.int64),
     }
     meta = {"format": DATASET_FORMAT, "synthetic": True, "action_scale": list(action_scale),
@@ -302,6 +306,7 @@ def episodes_from_log(log, rng: np.random.Generator, dcfg, rcfg, action_scale: n
     actions = np.clip(cmd / action_scale, -1.0, 1.0).astype(np.float32)
     masks = neighbourhood_masks(n, beta, rcfg.veg_radii_m)
 
+    k = int(dcfg.ticks_per_transition)
     parts: list[dict[str, np.ndarray]] = []
     reached = collisions = episodes = 0
     starts_ok = np.flatnonzero(has_maps[:-1] & ~collided[:-1]) if T > 1 else np.zeros(0, np.int64)
@@ -325,19 +330,31 @@ def episodes_from_log(log, rng: np.random.Generator, dcfg, rcfg, action_scale: n
         d_g = np.linalg.norm(xy[ticks] - goal, axis=1)
         terminal = (d_g <= rcfg.d_th_m) | collided[ticks]
         end = int(ticks[np.argmax(terminal)])        # the goal tick itself has d_g = 0, so a terminal exists
+        # Per-tick rewards r(tick) for the ticks s+1 .. end (the state each step led to), then each transition
+        # cur -> nxt = min(cur + k, end) sums its ticks' rewards (prefix sums) and averages its commands.
+        steps = np.arange(s + 1, end + 1)
+        d_step = np.linalg.norm(xy[steps] - goal, axis=1)
+        d_before = np.linalg.norm(xy[steps - 1] - goal, axis=1)
+        tick_r, tick_terms = total_reward(d_step, np.full(len(steps), d_tot), t["intensity_map"][steps],
+                                          current[steps], (steps == end) & collided[end], masks, rcfg,
+                                          d_prev=d_before)
+        cum_r = np.concatenate([[0.0], np.cumsum(tick_r, dtype=np.float64)])
+        cum_terms = np.concatenate([np.zeros((1, tick_terms.shape[1])), np.cumsum(tick_terms, axis=0,
+                                                                                   dtype=np.float64)])
+        cum_a = np.concatenate([np.zeros((1, 3)), np.cumsum(actions[s:end], axis=0, dtype=np.float64)])
         cur = np.arange(s, end)
-        nxt = cur + 1
-        d_next = np.linalg.norm(xy[nxt] - goal, axis=1)
+        nxt = np.minimum(cur + k, end)
+        i, j = cur - s, nxt - s                   # transition cur -> nxt holds the steps cur+1 .. nxt
+        reward = (cum_r[j] - cum_r[i]).astype(np.float32)
+        terms = (cum_terms[j] - cum_terms[i]).astype(np.float32)
+        action = ((cum_a[j] - cum_a[i]) / (j - i)[:, None]).astype(np.float32)
         done = nxt == end
-        hit = done & collided[nxt]
-        reward, terms = total_reward(d_next, np.full(len(nxt), d_tot), t["intensity_map"][nxt], current[nxt], hit,
-                                     masks, rcfg)
         # world_to_body broadcasts over arrays of poses: the goal in the body frame at every tick of the episode.
         goal_body = world_to_body(goal, xy[cur, 0], xy[cur, 1], yaw[cur]).reshape(-1, 2)
         goal_next = world_to_body(goal, xy[nxt, 0], xy[nxt, 1], yaw[nxt]).reshape(-1, 2)
         parts.append({"tick": cur, "next_tick": nxt, "goal": goal_body.astype(np.float32),
                       "next_goal": goal_next.astype(np.float32), "d_tot": np.full(len(cur), d_tot, np.float32),
-                      "action": actions[cur], "reward": reward, "done": done, "reward_terms": terms,
+                      "action": action, "reward": reward, "done": done, "reward_terms": terms,
                       "episode": np.full(len(cur), episodes, np.int64)})
         episodes += 1
         if collided[end]:
@@ -378,6 +395,7 @@ def build_dataset(log_paths: list[Path], out_path: str | Path, config, seed: int
     Bad or truncated logs: skipped with a DatasetBuildWarning, counted and listed (``on_bad_log: skip``), or a
     DatasetError naming the file (``on_bad_log: error``). No usable log at all is always an error.
     """
+    from spot_vapor.learning.rewards import TERM_NAMES
     import warnings
 
     from spot_vapor.config import to_dict
@@ -474,7 +492,7 @@ def build_dataset(log_paths: list[Path], out_path: str | Path, config, seed: int
         "terminal_reached": sum(r.reached for r in runs), "terminal_collision": sum(r.collisions for r in runs),
         "transitions_with_measured_action": sum(r.measured_actions for r in runs),
         "reward": _stats(arrays["reward"]),
-        "reward_terms": {name: _stats(terms[:, k]) for k, name in enumerate(("r_goal", "r_veg", "r_energy"))},
+        "reward_terms": {name: _stats(terms[:, k]) for k, name in enumerate(TERM_NAMES)},
         "episode_length": _stats(np.bincount(arrays["episode"]).astype(np.float64)),
     }
     meta = {

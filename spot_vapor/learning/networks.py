@@ -126,9 +126,14 @@ class MapEncoder(nn.Module):
             nn.Flatten(),
         )
         self.out_dim = conv_trunk_output_size(map_size)
+        # Channels-last (NHWC) weights and activations: the CPU (oneDNN) kernels for these few-channel convolutions
+        # run 2-4x faster in that layout, mostly in the backward pass; the maths and the flattened feature order are
+        # unchanged (flatten follows the logical NCHW order). Measured: encoder forward+backward at batch 256 on 2
+        # threads 382 -> 187 ms (`spot-vapor bench train`).
+        self.to(memory_format=torch.channels_last)
 
     def forward(self, maps: torch.Tensor) -> torch.Tensor:
-        return self.layers(maps / MAP_SCALE)
+        return self.layers((maps / MAP_SCALE).contiguous(memory_format=torch.channels_last))
 
 
 class StateEncoder(nn.Module):

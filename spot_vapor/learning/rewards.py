@@ -4,6 +4,11 @@
     r_goal   = lambda1 d_tot / d_g   if d_g > d_th,   lambda2 otherwise                    (eq. 8)
     r_veg    = -sum_k eta_k / |A_k| sum_{(l,m) in A_k} C_i(l, m),  k = 1, 2, 3             (eq. 9)
     r_energy = -epsilon I_b                                                                (eq. 10)
+    r_prog   = kappa (d_g(t) - d_g(t+1))                   (not in the paper, kappa = 0 removes it)
+
+r_prog is potential-based shaping (Ng et al. 1999, with Phi = -kappa d_g), so it leaves the optimal policy unchanged
+while giving each decision an immediate, action-dependent goal signal: eq. 8's r_goal changes by only
+lambda1 d_tot / d_g^2 per metre, far below the noise of a fitted Q at the action-gap scale the planner must resolve.
 
 A_k are the intensity-map cells whose centres lie within radius r_k (0.5, 1.5, 2.5 m) of the robot. The robot sits at
 the map centre (n/2, n/2): cell (l, m) covers body x in [(l - n/2) beta, (l - n/2 + 1) beta) and likewise y, so its
@@ -52,11 +57,22 @@ def r_energy(battery_current_a: np.ndarray, cfg: RewardConfig) -> np.ndarray:
     return -cfg.epsilon * np.asarray(battery_current_a, dtype=np.float64)
 
 
-def total_reward(d_g, d_tot, intensity_maps, battery_current_a, collided, masks, cfg: RewardConfig):
-    """Eq. 7 plus the collision penalty. Returns (r_tot (B,) float32, terms (B, 3) float32: r_goal, r_veg, r_energy
-    unweighted). ``collided``: (B,) bool, the transition ended in contact with a solid object."""
+def r_progress(d_prev: np.ndarray, d_g: np.ndarray, cfg: RewardConfig) -> np.ndarray:
+    """Goal progress shaping: kappa (d_prev - d_g), metres gained towards the goal over the step. Shapes (B,)."""
+    return cfg.progress_weight * (np.asarray(d_prev, dtype=np.float64) - np.asarray(d_g, dtype=np.float64))
+
+
+TERM_NAMES = ("r_goal", "r_veg", "r_energy", "r_progress")
+
+
+def total_reward(d_g, d_tot, intensity_maps, battery_current_a, collided, masks, cfg: RewardConfig, d_prev=None):
+    """Eq. 7 plus progress shaping and the collision penalty, for one tick each. Returns (r_tot (B,) float32,
+    terms (B, 4) float32: r_goal, r_veg, r_energy, r_progress unweighted). ``collided``: (B,) bool, the step ended in
+    contact with a solid object; ``d_prev``: (B,) distance to the goal before the step (None: no progress term)."""
+    d_g = np.asarray(d_g, dtype=np.float64)
+    progress = np.zeros_like(d_g) if d_prev is None else r_progress(d_prev, d_g, cfg)
     terms = np.stack([r_goal(d_g, d_tot, cfg), r_veg(intensity_maps, masks, cfg),
-                      r_energy(battery_current_a, cfg)], axis=1)
-    total = terms @ np.array([cfg.beta1, cfg.beta2, cfg.beta3])
+                      r_energy(battery_current_a, cfg), progress], axis=1)
+    total = terms @ np.array([cfg.beta1, cfg.beta2, cfg.beta3, 1.0])
     total = total - cfg.collision_penalty * np.asarray(collided, dtype=np.float64)
     return total.astype(np.float32), terms.astype(np.float32)
