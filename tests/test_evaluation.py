@@ -95,12 +95,14 @@ def test_a_failing_trial_is_recorded_and_the_others_still_run(tmp_path):
 def test_short_evaluation_end_to_end_is_reproducible(tmp_path):
     from spot_vapor.cli import main
 
-    outs = []
-    for name in ("a", "b"):
-        out = tmp_path / name
-        assert main(["eval", "--methods", "dwa,goal", "--worlds", "open", "--trials", "2", "--seed", "5",
-                     "--workers", "2", "--out", str(out)]) == 0
-        outs.append(out)
+    outs = [tmp_path / "a", tmp_path / "b"]
+    assert main(["eval", "--methods", "dwa,goal", "--worlds", "open", "--trials", "2", "--seed", "5",
+                 "--workers", "2", "--out", str(outs[0])]) == 0
+    # b: one method first, the other added later with --resume: the same paired trials, the same results
+    assert main(["eval", "--methods", "goal", "--worlds", "open", "--trials", "2", "--seed", "5",
+                 "--workers", "2", "--out", str(outs[1])]) == 0
+    assert main(["eval", "--methods", "dwa,goal", "--worlds", "open", "--trials", "2", "--seed", "5",
+                 "--workers", "2", "--out", str(outs[1]), "--resume"]) == 0
     for out in outs:
         for name in ("trials.json", "table.md", "table.csv", "inference.md", "trajectories-open.png"):
             assert (out / name).exists(), name
@@ -116,3 +118,15 @@ def test_short_evaluation_end_to_end_is_reproducible(tmp_path):
     assert main(["eval", "--methods", "dwa,goal", "--worlds", "open", "--trials", "2", "--seed", "5",
                  "--workers", "2", "--out", str(outs[0]), "--resume"]) == 0
     assert len(json.loads((outs[0] / "trials.json").read_text())) == 4
+
+
+def test_resume_with_other_trials_or_seed_is_refused(tmp_path, capsys):
+    from spot_vapor.cli import main
+    from spot_vapor.evaluation.runner import ResultsFile
+
+    out = tmp_path / "e"
+    out.mkdir()
+    ResultsFile(out / "trials.jsonl", {"methods": ["goal"], "worlds": ["x"], "trials": 2, "seed": 5})
+    assert main(["eval", "--methods", "goal", "--worlds", "open", "--trials", "2", "--seed", "5",
+                 "--out", str(out), "--resume"]) == 2
+    assert "worlds" in capsys.readouterr().err

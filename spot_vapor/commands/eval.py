@@ -23,7 +23,9 @@ def add_arguments(parser):
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="parallel trial processes (default: the cores there are)")
     parser.add_argument("--out", default="runs/eval", help="output folder (default runs/eval)")
-    parser.add_argument("--resume", action="store_true", help="finish an interrupted evaluation in --out")
+    parser.add_argument("--resume", action="store_true",
+                        help="finish an interrupted evaluation in --out, or add --methods to it (same worlds, "
+                             "trials and seed: paired trials)")
     parser.add_argument("--model", action="append", default=[], metavar="METHOD=PATH",
                         help="model file for a learned method (default: the shipped model); repeatable")
     parser.add_argument("--config", default=None, help="configuration YAML (default configs/default.yaml)")
@@ -62,12 +64,17 @@ def main(args) -> int:
     header = {"command": " ".join(sys.argv), "methods": methods, "worlds": [str(p) for p in world_paths],
               "trials": args.trials, "seed": args.seed, "config": to_dict(config)}
     done = ResultsFile.read(results_path)
-    if done:
+    if results_path.exists() and results_path.stat().st_size:      # a header, with or without finished trials
         previous = json.loads(results_path.read_text().splitlines()[0])
-        for key in ("methods", "worlds", "trials", "seed"):
+        # Methods may be added (or left out) on a resume: a trial's start jitter and vegetation seed depend on the
+        # world, the trial number and --seed only, so new methods face the very same trials.
+        for key in ("worlds", "trials", "seed"):
             if previous.get(key) != header[key]:
                 raise ConfigError(str(results_path), key, f"--resume with a different {key} "
                                   f"({previous.get(key)!r} there, {header[key]!r} now)")
+        added = [m for m in methods if m not in {r["method"] for r in done} | set(previous.get("methods", []))]
+        if added:
+            print(f"eval: adding {', '.join(added)} to the evaluation in {out}", file=sys.stderr)
     finished = {(r["method"], r["world"], r["trial"]) for r in done}
     todo = [s for s in specs if s.key not in finished]
     print(f"eval: {len(specs)} trials ({len(methods)} methods x {len(world_paths)} worlds x {args.trials}), "
