@@ -8,6 +8,10 @@ vegetation walls 1-8 m away, misses), so the DWA scorer has obstacles to measure
 Keys: ``tick_<scorer>_ms`` (median) and ``tick_<scorer>_p90_ms`` per entry of SCORERS, plus the breakdown
 ``<scorer>_perception_ms`` / ``_plan_ms`` / ``_score_ms`` and ``<scorer>_candidates``. To benchmark another
 scorer, add an entry to SCORERS (name -> factory(config) -> Scorer); e.g. the critic adds "vapor".
+
+The learned scorers are measured over a dense window (DENSE_WINDOW: 15 samples per axis, 225 candidates in either
+mode; the issue asks for 200+) and the critic also over the default window (``tick_vapor_default_ms``, 81 or 99
+candidates), so the figures say what the critic costs per candidate as well as per default tick.
 """
 
 from __future__ import annotations
@@ -38,8 +42,12 @@ def _vapor_bench_scorer(config, reencode: bool):
 SCORERS = {
     "dwa": lambda config: make_scorer("dwa", config),
     "vapor": lambda config: _vapor_bench_scorer(config, reencode=False),
+    "vapor_default": lambda config: _vapor_bench_scorer(config, reencode=False),
     "vapor_reencode": lambda config: _vapor_bench_scorer(config, reencode=True),
 }
+# Scorers measured with the dense window below (the others with the configured one).
+DENSE = ("vapor", "vapor_reencode")
+DENSE_WINDOW = {"control.window.samples_vx": 15, "control.window.samples_vy": 15, "control.window.samples_wz": 15}
 
 
 def measure_tick(scorer, config, repeats: int, seed: int = 0) -> dict:
@@ -82,9 +90,11 @@ def measure_tick(scorer, config, repeats: int, seed: int = 0) -> dict:
 def run(quick: bool = False) -> dict:
     repeats = 30 if quick else 300
     config = load_config()
+    dense = load_config(overrides=DENSE_WINDOW)
     result: dict = {"repeats": repeats, "scan_points": int(synthetic_scan(0).shape[0])}
     for name, factory in SCORERS.items():
-        m = measure_tick(factory(config), config, repeats)
+        cfg = dense if name in DENSE else config
+        m = measure_tick(factory(cfg), cfg, repeats if name != "vapor_reencode" else max(repeats // 10, 10))
         result[f"tick_{name}_ms"] = m["tick"]
         result[f"tick_{name}_p90_ms"] = m["tick_p90"]
         result[f"{name}_perception_ms"] = m["perception"]
