@@ -72,7 +72,7 @@ learning:
     action_hidden: [64, 64]      # critic action branch
     head_hidden: [256, 128]      # after concatenating the branches
   cql:                           # CQL-SAC (CORL cql.py)
-    cql_alpha: 5.0               # conservative weight, keep 5..10 (or cql_lagrange: true)
+    cql_alpha: 1.0               # conservative weight (docs/learning.md: why not 5..10 here; or cql_lagrange: true)
     cql_n_actions: 10            # random / policy / next-policy actions per state
     tau: 0.005
   iql:

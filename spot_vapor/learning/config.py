@@ -46,7 +46,12 @@ class CQLConfig:
     alpha_lr: float = 3e-4            # SAC entropy temperature, auto-tuned
     tau: float = 0.005                # soft target update rate
     target_entropy: float | None = None   # None: -action_dim
-    cql_alpha: float = 5.0            # weight of the conservative term (keep in 5..10, issue 4)
+    # Weight of the conservative term. CORL uses 5-10 and they keep a critic from diverging, but here the critic
+    # ranks the planner's candidates, whose reward-driven Q differences are O(1): at 5 the regulariser's own shape
+    # (Q high near the wanderer's actions, ~20 lower at random ones: the first shipped critic) swamped them and the
+    # critic ranked like behaviour cloning, "straight ahead at cruise speed". The wanderer covers the velocity box
+    # broadly, so a weaker push is safe; watch q_random vs q_data in metrics.jsonl (docs/learning.md).
+    cql_alpha: float = 1.0
     cql_n_actions: int = 10           # random / policy / next-policy samples per state
     cql_temp: float = 1.0
     cql_importance_sample: bool = True
