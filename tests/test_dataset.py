@@ -267,3 +267,26 @@ def test_dataset_command_writes_the_file_and_reports(tmp_path, capsys):
     assert len(OfflineDataset.load(out)) == summary["transitions"]
     assert main(["dataset", "--logs", str(logs), "--out", str(tmp_path / "strict.npz"), "--strict"]) == 2
     assert "run-0001.vlog" in capsys.readouterr().err
+
+
+def test_mirrored_transitions_are_the_left_right_reflection(tmp_path, config):
+    """Mirror augmentation: the reflected transition is what the robot would have seen and done in the mirrored
+    world - maps flipped across the body x axis (goal map included), vy and wz negated, the rest unchanged."""
+    ds, _ = _build(tmp_path, config)
+    idx = np.arange(0, len(ds), max(len(ds) // 16, 1))[:16]
+    flip = np.arange(len(idx)) % 2 == 0
+    plain, mirrored = ds.batch(idx), ds.batch(idx, flip)
+    for name in ("maps", "next_maps"):
+        a, b = getattr(plain, name), getattr(mirrored, name)
+        torch.testing.assert_close(b[flip], a[flip].flip(-1))            # all three channels, the goal map too
+        torch.testing.assert_close(b[~flip], a[~flip])
+    expected = plain.action.clone()
+    expected[torch.from_numpy(flip), 1:] *= -1
+    torch.testing.assert_close(mirrored.action, expected)
+    for name in ("prop", "next_prop", "reward", "done"):
+        torch.testing.assert_close(getattr(mirrored, name), getattr(plain, name))
+    # sampling with mirror=True reflects about half the batch, deterministically under the rng
+    b1 = ds.sample(64, np.random.default_rng(3), mirror=True)
+    b2 = ds.sample(64, np.random.default_rng(3), mirror=True)
+    torch.testing.assert_close(b1.maps, b2.maps)
+    assert not torch.equal(b1.maps, ds.sample(64, np.random.default_rng(3)).maps)

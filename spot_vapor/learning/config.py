@@ -128,6 +128,10 @@ class TrainConfig:
     log_every: int = 50
     threads: int = 2                  # torch.set_num_threads
     device: str = "cpu"               # "cpu" or "cuda"; a flag, never a code change
+    # Mirror half of each batch left-right (maps flipped across the body x axis, goals' y, actions' vy and wz
+    # negated; S_p kept): vegetation has no handedness, so this doubles the data and takes away a critic's
+    # arbitrary preference for one turning direction - the first critics turned right whatever the goal bearing.
+    mirror_augment: bool = True
 
     def validate(self):
         problems = []

@@ -138,27 +138,41 @@ class OfflineDataset:
         out[:, 2] = torch.from_numpy(self.goal_maps(goals, d_tot))
         return out
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
-        """Uniformly sample ``batch_size`` transitions (with replacement) using ``rng``."""
+    def sample(self, batch_size: int, rng: np.random.Generator, mirror: bool = False) -> Batch:
+        """Uniformly sample ``batch_size`` transitions (with replacement) using ``rng``; with ``mirror``, each one is
+        mirrored left-right with probability 1/2 (see ``batch``)."""
         if len(self) == 0:
             raise DatasetError(self.source, "", "dataset holds no transitions")
         idx = rng.integers(0, len(self), size=int(batch_size))
-        return self.batch(idx)
+        flip = rng.random(len(idx)) < 0.5 if mirror else None
+        return self.batch(idx, flip)
 
-    def batch(self, idx: np.ndarray) -> Batch:
-        """The Batch of the transitions ``idx`` (B,) int, in that order."""
+    def batch(self, idx: np.ndarray, mirror: np.ndarray | None = None) -> Batch:
+        """The Batch of the transitions ``idx`` (B,) int, in that order. ``mirror`` (B,) bool: those transitions are
+        reflected across the body x axis (y -> -y): intensity and height maps flipped along their y axis (cell m ->
+        n - 1 - m, exact for the centred grid), goals' y negated (so the goal maps are flipped too), actions' vy and
+        wz negated; S_p, rewards and done are unchanged (vegetation and the reward have no handedness)."""
         a = self.arrays
         idx = np.asarray(idx, dtype=np.int64)
         t, tn, d_tot = a["tick"][idx], a["next_tick"][idx], a["d_tot"][idx]
         both = np.concatenate([t, tn])
+        goals = np.concatenate([a["goal"][idx], a["next_goal"][idx]])
+        action = np.array(a["action"][idx], dtype=np.float32)
+        if mirror is not None and mirror.any():
+            flip2 = np.concatenate([mirror, mirror])
+            goals[flip2, 1] *= -1.0
+            action[mirror, 1:] *= -1.0
         # One goal_maps call for s and s' together: half the per-call overhead.
-        maps = self._maps(both, np.concatenate([a["goal"][idx], a["next_goal"][idx]]), np.concatenate([d_tot, d_tot]))
+        maps = self._maps(both, goals, np.concatenate([d_tot, d_tot]))
+        if mirror is not None and mirror.any():
+            rows = torch.from_numpy(np.flatnonzero(np.concatenate([mirror, mirror])))
+            maps[rows, :2] = maps[rows, :2].flip(-1)
         prop = self._prop[both]
         b = len(idx)
         return Batch(
             maps=maps[:b],
             prop=torch.from_numpy(prop[:b]),
-            action=torch.from_numpy(np.ascontiguousarray(a["action"][idx], dtype=np.float32)),
+            action=torch.from_numpy(action),
             reward=torch.from_numpy(np.ascontiguousarray(a["reward"][idx], dtype=np.float32)),
             next_maps=maps[b:],
             next_prop=torch.from_numpy(prop[b:]),

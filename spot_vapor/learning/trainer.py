@@ -181,7 +181,7 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
     last: dict = {}
     with open(metrics_path, "a") as metrics_file:
         while algorithm.updates < total:
-            batch = batch_to(dataset.sample(learning.batch_size, rng), device)
+            batch = batch_to(dataset.sample(learning.batch_size, rng, learning.train.mirror_augment), device)
             m = algorithm.update(batch)
             for k, v in m.items():
                 sums[k] = sums.get(k, 0.0) + v
