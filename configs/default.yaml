@@ -71,6 +71,8 @@ learning:
     proprio_hidden: [64, 128]    # S_p branch 2 -> 64 -> 128
     action_hidden: [64, 64]      # critic action branch
     head_hidden: [256, 128]      # after concatenating the branches
+    goal_relative: true          # goal channel minus its value at the robot, x goal_contrast (inside the net)
+    goal_contrast: 3.0
   cql:                           # CQL-SAC (CORL cql.py)
     cql_alpha: 1.0               # conservative weight (docs/learning.md: why not 5..10 here; or cql_lagrange: true)
     cql_n_actions: 10            # random / policy / next-policy actions per state

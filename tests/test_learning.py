@@ -48,7 +48,8 @@ class ToyDataset:
         self.meta = {"format": DATASET_FORMAT, "perception": {"map_size": N, "cell_size_m": 0.25, "goal_weight": 100.0},
                      "stability_model": None, "action_scale": ACTION_SCALE.tolist()}
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
+    def sample(self, batch_size: int, rng: np.random.Generator, mirror: bool = False) -> Batch:
+        # mirror (the trainer's left-right augmentation) is ignored: the toy's best action is not symmetric
         a = np.clip(self.behaviour(rng, batch_size), -1, 1).astype(np.float32)
         r = -((a - BEST) ** 2).sum(axis=1).astype(np.float32)
         maps = torch.from_numpy(rng.uniform(0, 100, (batch_size, 3, N, N)).astype(np.float32))
@@ -310,3 +311,25 @@ def test_tanh_gaussian_log_density_matches_torch_distributions():
     reference = TransformedDistribution(Normal(mean[:, None], log_std.exp()[:, None]), [TanhTransform()])
     torch.testing.assert_close(log_pi, reference.log_prob(actions).sum(-1), rtol=1e-3, atol=1e-3)
     assert actions.abs().max() < 1
+
+
+def test_relative_goal_channel_sees_the_goal_direction_not_its_offset():
+    """goal_relative: the encoder sees the goal map relative to the robot's cell, so a goal map shifted by a constant
+    (the same bearing, a different distance scale offset) encodes identically, while the raw variant (models written
+    before the option) does not."""
+    from spot_vapor.config import from_dict, load_config
+
+    net = load_config().learning.network
+    assert net.goal_relative
+    torch.manual_seed(0)
+    critic = TwinCritic(N, net, Variant())
+    maps = torch.rand(4, 3, N, N) * 60
+    shifted = maps.clone()
+    shifted[:, 2] += 25.0
+    prop = torch.rand(4, 2)
+    with torch.no_grad():
+        torch.testing.assert_close(critic.encode(shifted, prop), critic.encode(maps, prop))
+        raw = TwinCritic(N, dataclasses.replace(net, goal_relative=False), Variant())
+        assert not torch.allclose(raw.encode(maps, torch.zeros(4, 2)), raw.encode(shifted, torch.zeros(4, 2)))
+    # a model file's network dict without the key (older models) means the raw goal map
+    assert from_dict(NetworkConfig, {"head_hidden": [256, 128]}, "m.pt", "network").goal_relative is False

@@ -21,9 +21,18 @@ class NetworkConfig:
     spatial_kernel: int = 7                       # spatial-attention conv kernel (CBAM paper: 7)
     log_std_min: float = -5.0
     log_std_max: float = 2.0
+    # Goal channel relative to the robot's own cell, times goal_contrast, inside the network (so training and
+    # deployment see the same thing): C_g / 100 - C_g(centre) / 100. The paper's goal map varies by only
+    # 100 / d_tot per metre (0.07 per metre of the [0, 1] input for a 15 m goal) on top of a large offset, and the
+    # first critics ignored it: Q was the same whatever the goal's bearing. False = the raw map (models written
+    # before this option load that way).
+    goal_relative: bool = False
+    goal_contrast: float = 3.0
 
     def validate(self):
         problems = []
+        if self.goal_contrast <= 0:
+            problems.append(("goal_contrast", "must be > 0"))
         for name in ("proprio_hidden", "action_hidden", "head_hidden"):
             sizes = getattr(self, name)
             if not sizes or any(s < 1 for s in sizes):

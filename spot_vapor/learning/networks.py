@@ -126,6 +126,7 @@ class MapEncoder(nn.Module):
             nn.Flatten(),
         )
         self.out_dim = conv_trunk_output_size(map_size)
+        self.goal_relative, self.goal_contrast = config.goal_relative, float(config.goal_contrast)
         # Channels-last (NHWC) weights and activations: the CPU (oneDNN) kernels for these few-channel convolutions
         # run 2-4x faster in that layout, mostly in the backward pass; the maths and the flattened feature order are
         # unchanged (flatten follows the logical NCHW order). Measured: encoder forward+backward at batch 256 on 2
@@ -133,7 +134,13 @@ class MapEncoder(nn.Module):
         self.to(memory_format=torch.channels_last)
 
     def forward(self, maps: torch.Tensor) -> torch.Tensor:
-        return self.layers((maps / MAP_SCALE).contiguous(memory_format=torch.channels_last))
+        x = maps / MAP_SCALE
+        if self.goal_relative:
+            # The goal map relative to the robot's cell (n/2, n/2), scaled (NetworkConfig.goal_relative).
+            c = x.shape[-1] // 2
+            goal = (x[:, 2:3] - x[:, 2:3, c:c + 1, c:c + 1]) * self.goal_contrast
+            x = torch.cat([x[:, :2], goal], dim=1)
+        return self.layers(x.contiguous(memory_format=torch.channels_last))
 
 
 class StateEncoder(nn.Module):
