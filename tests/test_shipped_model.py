@@ -33,9 +33,22 @@ def test_the_default_critic_ships_and_loads():
     assert scorer is not None
 
 
-@pytest.mark.xfail(strict=True, reason="known gap (issue #4): the shipped critic has 6,000 CQL-SAC updates and its Q "
-                   "had not converged (docs/learning.md); it still prefers straight ahead. strict: once a better model "
-                   "ships and this passes, the marker must go")
+@pytest.mark.parametrize("name", ["vapor", "vapor-no-proprio", "vapor-no-attention", "cql-sac", "iql", "bc"])
+def test_every_table_one_method_has_a_shipped_model_that_scores(name):
+    """`spot-vapor eval` on a fresh install needs each learned method's model (cql-sac: the actor in vapor.pt)."""
+    config = load_config()
+    scorer = make_scorer(name, config)
+    rng = np.random.default_rng(0)
+    n = config.perception.map_size
+    from types import SimpleNamespace
+
+    obs = SimpleNamespace(maps=rng.uniform(0, 100, (3, n, n)).astype(np.float32),
+                          stability=np.array([0.3, 0.1], np.float32))
+    candidates = np.array([[0.3, 0.0, 0.0], [0.0, 0.0, 0.5], [0.0, 0.0, 0.0]], np.float32)
+    scores = scorer.score(obs, candidates)
+    assert scores.shape == (3,) and np.all(np.isfinite(scores))
+
+
 def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it():
     config = load_config()
     obs = _tree_ahead_observation(config)
@@ -51,7 +64,7 @@ def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it():
     assert q[0] < q[1:].max(), f"Q into the tree {q[0]:.3f} is not below every way past it {q[1:]}"
 
 
-@pytest.mark.parametrize("name", ["cql-sac", "bc"])
+@pytest.mark.parametrize("name", ["cql-sac", "iql", "bc"])
 def test_end_to_end_policy_from_the_same_run_drives(name):
     config = load_config()
     policy = make_scorer(name, config)
