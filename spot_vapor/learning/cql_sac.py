@@ -3,7 +3,8 @@
 Twin critics with soft-updated targets, an auto-tuned SAC entropy temperature, and the CQL(H) regulariser: for each
 state, a log-sum-exp over Q at random actions (uniform on [-1, 1]^3), at actions of the current policy at s and at
 actions of the current policy at s', each importance-weighted by its sampling density, minus Q at the dataset action.
-Fixed weight ``cql_alpha`` (default 1: see CQLConfig for why not 5-10) or the Lagrange variant that holds the gap at ``cql_target_action_gap``.
+Fixed weight ``cql_alpha`` (default 1: see CQLConfig for why not 5-10) or the Lagrange variant that holds the gap
+at ``cql_target_action_gap``.
 
 What differs from CORL, and why: the states are images, so the twin critics share one state encoder and the policy
 reads its features detached (SAC-AE / DrQ style); every network's encoder runs once per state and is broadcast over
