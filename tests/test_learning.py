@@ -167,6 +167,17 @@ def test_fresh_run_refuses_to_overwrite_an_existing_checkpoint(tmp_path):
     other.bc = dataclasses.replace(other.bc, loss="gaussian")
     with pytest.raises(CheckpointError, match=r"checkpoint\.pt: learning\.bc"):
         train(dataset, "toy", tmp_path, "bc", "none", other, updates=4, resume=True, progress=False)
+    flipped = tiny_learning()
+    flipped.train = dataclasses.replace(flipped.train, mirror_augment=not flipped.train.mirror_augment)
+    with pytest.raises(CheckpointError, match="mirror_augment"):
+        train(dataset, "toy", tmp_path, "bc", "none", flipped, updates=4, resume=True, progress=False)
+
+
+def test_resume_with_nothing_to_resume_says_so(tmp_path):
+    with pytest.warns(UserWarning, match="no checkpoint to resume from"):
+        result = train(ToyDataset(uniform_actions), "toy", tmp_path, "bc", "none", tiny_learning(), updates=2,
+                       resume=True, progress=False, plot=False)
+    assert result.updates == 2 and result.resumed_from == 0
 
 
 def test_corrupted_or_wrong_version_checkpoint_and_model_give_a_clear_error(tmp_path):

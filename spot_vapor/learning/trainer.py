@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -157,6 +158,10 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
             if ckpt["learning"].get(section) != learning_dict[section]:
                 raise CheckpointError(str(ckpt_path), f"learning.{section}",
                                       "configuration differs from the checkpoint's; resume needs the same one")
+        # The batch stream depends on the augmentation too (checkpoints without the key were made without it).
+        if ckpt["learning"].get("train", {}).get("mirror_augment", False) != learning.train.mirror_augment:
+            raise CheckpointError(str(ckpt_path), "learning.train.mirror_augment",
+                                  "differs from the checkpoint's; resume needs the same one")
         try:
             algorithm.load_state_dict(ckpt["algorithm"])
             rng.bit_generator.state = ckpt["numpy_rng"]
@@ -164,8 +169,11 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
             raise CheckpointError(str(ckpt_path), "algorithm", f"does not fit this run ({exc})") from None
         resumed_from = algorithm.updates
         _rewrite_metrics_upto(metrics_path, resumed_from)
-    elif resume and metrics_path.exists():
-        _rewrite_metrics_upto(metrics_path, 0)
+    elif resume:
+        # Nothing to continue (e.g. stopped before the first checkpoint): say so rather than start silently.
+        warnings.warn(f"{ckpt_path}: no checkpoint to resume from: starting a fresh run", stacklevel=2)
+        if metrics_path.exists():
+            _rewrite_metrics_upto(metrics_path, 0)
 
     def checkpoint():
         save_checkpoint(ckpt_path, {
