@@ -72,7 +72,8 @@ def main(args) -> int:
             if previous.get(key) != header[key]:
                 raise ConfigError(str(results_path), key, f"--resume with a different {key} "
                                   f"({previous.get(key)!r} there, {header[key]!r} now)")
-        added = [m for m in methods if m not in {r["method"] for r in done} | set(previous.get("methods", []))]
+        known = {r["method"] for r in done} | set(previous.get("methods", []))
+        added = [m for m in methods if m not in known]
         if added:
             print(f"eval: adding {', '.join(added)} to the evaluation in {out}", file=sys.stderr)
     finished = {(r["method"], r["world"], r["trial"]) for r in done}

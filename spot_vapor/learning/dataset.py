@@ -158,14 +158,14 @@ class OfflineDataset:
         both = np.concatenate([t, tn])
         goals = np.concatenate([a["goal"][idx], a["next_goal"][idx]])
         action = np.array(a["action"][idx], dtype=np.float32)
-        if mirror is not None and mirror.any():
-            flip2 = np.concatenate([mirror, mirror])
-            goals[flip2, 1] *= -1.0
+        flipped = np.flatnonzero(np.concatenate([mirror, mirror])) if mirror is not None else np.zeros(0, np.int64)
+        if flipped.size:                          # rows of s and s' to reflect
+            goals[flipped, 1] *= -1.0
             action[mirror, 1:] *= -1.0
         # One goal_maps call for s and s' together: half the per-call overhead.
         maps = self._maps(both, goals, np.concatenate([d_tot, d_tot]))
-        if mirror is not None and mirror.any():
-            rows = torch.from_numpy(np.flatnonzero(np.concatenate([mirror, mirror])))
+        if flipped.size:
+            rows = torch.from_numpy(flipped)
             maps[rows, :2] = maps[rows, :2].flip(-1)
         prop = self._prop[both]
         b = len(idx)
@@ -347,11 +347,10 @@ def episodes_from_log(log, rng: np.random.Generator, dcfg, rcfg, action_scale: n
         # Per-tick rewards r(tick) for the ticks s+1 .. end (the state each step led to), then each transition
         # cur -> nxt = min(cur + k, end) sums its ticks' rewards (prefix sums) and averages its commands.
         steps = np.arange(s + 1, end + 1)
-        d_step = np.linalg.norm(xy[steps] - goal, axis=1)
-        d_before = np.linalg.norm(xy[steps - 1] - goal, axis=1)
-        tick_r, tick_terms = total_reward(d_step, np.full(len(steps), d_tot), t["intensity_map"][steps],
+        d_span = np.linalg.norm(xy[s:end + 1] - goal, axis=1)      # ticks s .. end: before and after each step
+        tick_r, tick_terms = total_reward(d_span[1:], np.full(len(steps), d_tot), t["intensity_map"][steps],
                                           current[steps], (steps == end) & collided[end], masks, rcfg,
-                                          d_prev=d_before)
+                                          d_prev=d_span[:-1])
         cum_r = np.concatenate([[0.0], np.cumsum(tick_r, dtype=np.float64)])
         cum_terms = np.concatenate([np.zeros((1, tick_terms.shape[1])), np.cumsum(tick_terms, axis=0,
                                                                                    dtype=np.float64)])
