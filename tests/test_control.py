@@ -15,7 +15,8 @@ from spot_vapor.control.loop import run_trial
 from spot_vapor.control.safety import Safety
 from spot_vapor.control.scorers import make_scorer, UnknownScorerError
 from spot_vapor.control.scorers.base import best_index
-from spot_vapor.control.scorers.dwa import DwaScorer, rollout
+from spot_vapor.control.arcs import rollout
+from spot_vapor.control.scorers.dwa import DwaScorer
 from spot_vapor.control.telemetry import read_run_log
 from spot_vapor.control.window import Planner
 from spot_vapor.driver.types import NUM_JOINTS, BackendError, RobotState, Scan
@@ -204,6 +205,49 @@ def test_goal_scorer_prefers_progress():
     cands = Planner(cfg.control).plan(None, (0, 0, 0), True)
     best = cands[best_index(make_scorer("goal", cfg).score(obs(goal=(0, 5)), cands))]
     assert best[1] == pytest.approx(0.5) and best[0] == pytest.approx(0.0)
+
+
+# ------------------------------------------------------------------------------------------------ admissible (V_a)
+
+def intensity_with_trunk(x_m=1.5, y_m=0.0, value=230.0, background=60.0):
+    """Mean-intensity map: grass-like returns everywhere, one 0.5 m trunk block centred at (x_m, y_m)."""
+    mi = np.full((N, N), background, np.float32)
+    r, c = int(math.floor(x_m / BETA)) + N // 2, int(math.floor(y_m / BETA)) + N // 2
+    mi[r - 1:r + 1, c - 1:c + 1] = value
+    return mi
+
+
+def test_planner_drops_candidates_that_reach_a_trunk_before_stopping():
+    cfg = config()
+    planner = Planner(cfg.control, BETA)
+    bare = planner.plan(None, (0.5, 0, 0), False)
+    cands = planner.plan(obs(mean_intensity=intensity_with_trunk()), (0.5, 0, 0), False)
+    straight = lambda c: [tuple(v) for v in c if v[0] > 0.6 and abs(v[2]) < 1e-6]  # noqa: E731
+    assert straight(bare) and not straight(cands), "full speed at a trunk 1.5 m ahead cannot stop in time"
+    assert len(cands) < len(bare)
+    assert any(np.all(np.abs(v) < 1e-9) for v in cands), "stopping is always admissible"
+    # the same block at bush or vine intensity (below 0.75 i_m) is vegetation: nothing is dropped
+    soft = planner.plan(obs(mean_intensity=intensity_with_trunk(value=160.0)), (0.5, 0, 0), False)
+    assert len(soft) == len(bare)
+    # far enough away, full speed is admissible again (0.5 s + 0.7 s of braking at 0.7 m/s is < 1 m)
+    far = planner.plan(obs(mean_intensity=intensity_with_trunk(x_m=3.5)), (0.5, 0, 0), False)
+    assert straight(far)
+
+
+def test_admissibility_lets_the_robot_back_away_from_a_trunk_it_already_touches():
+    cfg = config()
+    cands = Planner(cfg.control, BETA).plan(obs(mean_intensity=intensity_with_trunk(x_m=0.6)), (0, 0, 0), False)
+    assert any(v[0] < -0.2 for v in cands)
+    assert not any(v[0] > 0.2 for v in cands)
+
+
+def test_admissibility_can_be_switched_off():
+    cfg = from_dict(Config, {"control": {"admissible": {"enabled": False}}})
+    planner = Planner(cfg.control, BETA)
+    assert len(planner.plan(obs(mean_intensity=intensity_with_trunk()), (0.5, 0, 0), False)) == \
+        len(planner.plan(None, (0.5, 0, 0), False))
+    with pytest.raises(ConfigError, match="control.admissible.solid_intensity"):
+        from_dict(Config, {"control": {"admissible": {"solid_intensity": 1.5}}})
 
 
 # ------------------------------------------------------------------------------------------------ safety

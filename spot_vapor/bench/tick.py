@@ -59,7 +59,7 @@ def measure_tick(scorer, config, repeats: int, seed: int = 0) -> dict:
     scan = Scan(synthetic_scan(seed), time_s=0.0)
     perception = Perception(config.perception)
     perception.reset((8.0, 3.0), (0.0, 0.0))
-    planner, safety = Planner(config.control), Safety(config.control)
+    planner, safety = Planner(config.control, config.perception.cell_size_m), Safety(config.control)
     context = ContextSwitch(config.control.context, config.perception.cell_size_m)
     command = np.array([0.4, 0.0, 0.1])
     parts = {"perception": [], "plan": [], "score": [], "tick": []}

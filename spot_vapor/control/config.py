@@ -101,6 +101,30 @@ class ContextConfig:
 
 
 @dataclass
+class AdmissibleConfig:
+    """The planner's admissible velocities V_a (control/admissible.py): no candidate that reaches a solid cell
+    (mean intensity >= solid_intensity x i_m) before Spot could stop."""
+
+    enabled: bool = True
+    solid_intensity: float = 0.75        # times context.intensity_max; the top of eq. 11's vegetation band
+    footprint_circles: int = 3           # circles along the body x axis ...
+    footprint_half_length_m: float = 0.35  # ... centres from -this to +this ...
+    footprint_radius_m: float = 0.3      # ... each this big: Spot's 1.1 x 0.5 m body plus 5 cm
+
+    def validate(self):
+        problems = []
+        if not 0.0 < self.solid_intensity <= 1.0:
+            problems.append(("solid_intensity", "must be within (0, 1]"))
+        if self.footprint_circles < 1:
+            problems.append(("footprint_circles", "must be >= 1"))
+        if self.footprint_half_length_m < 0:
+            problems.append(("footprint_half_length_m", "must be >= 0"))
+        if self.footprint_radius_m <= 0:
+            problems.append(("footprint_radius_m", "must be > 0"))
+        return problems
+
+
+@dataclass
 class SafetyConfig:
     max_state_age_s: float = 0.5     # older state -> zero velocity
     max_scan_age_s: float = 0.5      # older scan (or none yet) -> zero velocity
@@ -145,6 +169,7 @@ class ControlConfig:
     limits: VelocityLimits = field(default_factory=VelocityLimits)
     window: WindowConfig = field(default_factory=WindowConfig)
     context: ContextConfig = field(default_factory=ContextConfig)
+    admissible: AdmissibleConfig = field(default_factory=AdmissibleConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     dwa: DwaConfig = field(default_factory=DwaConfig)
 

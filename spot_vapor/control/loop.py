@@ -144,7 +144,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
     limit_s = time_limit_s if time_limit_s is not None else (world.time_limit_s if world is not None else ctl.time_limit_s)
 
     perception = perception or default_perception(config)
-    planner = Planner(ctl)
+    planner = Planner(ctl, config.perception.cell_size_m)
     context = ContextSwitch(ctl.context, config.perception.cell_size_m)
     safety = Safety(ctl)
     entrapment = EntrapmentDetector(window_s=ctl.entrapment_window_s)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from spot_vapor.control.admissible import AdmissibleFilter
 from spot_vapor.control.config import ControlConfig
 
 
@@ -32,10 +33,13 @@ def clip_to_limits(command, config: ControlConfig) -> np.ndarray:
 
 
 class Planner:
-    """Candidate generator. ``plan(obs, current_command, holonomic) -> (K, 3) float32`` vx, vy, wz."""
+    """Candidate generator. ``plan(obs, current_command, holonomic) -> (K, 3) float32`` vx, vy, wz.
 
-    def __init__(self, config: ControlConfig):
+    ``cell_size_m``: the maps' cell size, needed for the admissibility cut; None plans the bare grid."""
+
+    def __init__(self, config: ControlConfig, cell_size_m: float | None = None):
         self.config = config
+        self.admissible = AdmissibleFilter(config, cell_size_m) if cell_size_m is not None else None
 
     def intervals(self, current_command, holonomic: bool) -> dict[str, tuple[float, float]]:
         """The reachable interval of each free axis (the fixed axis is pinned at 0)."""
@@ -49,7 +53,7 @@ class Planner:
         return out
 
     def plan(self, obs, current_command, holonomic: bool) -> np.ndarray:
-        """Grid over V_s ∩ V_r. ``obs`` is unused by this planner (kept so a planner may prune with the maps)."""
+        """Grid over V_s ∩ V_r, cut to V_a when there is an observation (and a cell size)."""
         win = self.config.window
         iv = self.intervals(current_command, holonomic)
         vx = np.linspace(*iv["vx"], win.samples_vx)
@@ -64,4 +68,6 @@ class Planner:
         grid = np.unique(np.round(grid, 6), axis=0)
         if not np.any(np.all(np.abs(grid) < 1e-9, axis=1)):
             grid = np.vstack([grid, np.zeros((1, 3))])
+        if obs is not None and self.admissible is not None:
+            grid = grid[self.admissible.mask(obs, grid)]
         return grid.astype(np.float32)

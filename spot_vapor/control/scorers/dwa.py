@@ -24,35 +24,10 @@ back out instead of freezing. Vectorised over candidates: one distance transform
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
+
+from spot_vapor.control.arcs import lookup, obstacle_distance, rollout
 
 COLLISION_SCORE = -1.0e6
-
-
-def rollout(candidates: np.ndarray, horizon_s: float, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
-    """Body-frame poses along constant-velocity arcs.
-
-    candidates (K, 3) vx, vy, wz -> (xy (K, T, 2) m, yaw (K, T) rad) at t = dt, 2 dt, ..., T dt = horizon,
-    integrated with the mid-step heading (exact enough at 20 Hz).
-    """
-    c = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
-    steps = max(1, int(round(horizon_s * rate_hz)))
-    dt = horizon_s / steps
-    t = np.arange(1, steps + 1) * dt
-    yaw = c[:, 2:3] * t[None, :]
-    mid = yaw - 0.5 * c[:, 2:3] * dt
-    cos, sin = np.cos(mid), np.sin(mid)
-    dx = (c[:, 0:1] * cos - c[:, 1:2] * sin) * dt
-    dy = (c[:, 0:1] * sin + c[:, 1:2] * cos) * dt
-    return np.stack([np.cumsum(dx, axis=1), np.cumsum(dy, axis=1)], axis=-1), yaw
-
-
-def obstacle_distance(height_map: np.ndarray, threshold: float, cell_size_m: float) -> np.ndarray:
-    """(n, n) distance (m) from each cell centre to the nearest obstacle cell's edge; inf without obstacles."""
-    obstacle = np.asarray(height_map) > threshold
-    if not obstacle.any():
-        return np.full(obstacle.shape, np.inf)
-    return np.maximum(distance_transform_edt(~obstacle) * cell_size_m - 0.5 * cell_size_m, 0.0)
 
 
 class DwaScorer:
@@ -75,13 +50,7 @@ class DwaScorer:
 
     def _lookup(self, dist: np.ndarray, xy: np.ndarray) -> np.ndarray:
         """Distance field at body-frame points (..., 2); points off the map are free."""
-        n, beta = self.n, self.beta
-        rows = np.floor(xy[..., 0] / beta).astype(np.intp) + n // 2
-        cols = np.floor(xy[..., 1] / beta).astype(np.intp) + n // 2
-        inside = (rows >= 0) & (rows < n) & (cols >= 0) & (cols < n)
-        out = np.full(xy.shape[:-1], np.inf)
-        out[inside] = dist[rows[inside], cols[inside]]
-        return out
+        return lookup(dist, xy, self.beta)
 
     def free_distance(self, dist: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """(K,) path length (m) each candidate's arc runs before the robot circle touches an obstacle, capped at
@@ -111,7 +80,7 @@ class DwaScorer:
     def score(self, obs, candidates: np.ndarray) -> np.ndarray:
         d = self.dwa
         c = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
-        dist = obstacle_distance(obs.maps[1], self.height_threshold, self.beta)
+        dist = obstacle_distance(np.asarray(obs.maps[1]) > self.height_threshold, self.beta)
         free = self.free_distance(dist, c)
         travel = np.hypot(c[:, 0], c[:, 1]) * d.horizon_s
         collides = (travel > 0) & (free < travel - 1e-9)          # contact within the 2 s horizon

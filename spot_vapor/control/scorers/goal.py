@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spot_vapor.control.scorers.dwa import rollout
+from spot_vapor.control.arcs import rollout
 
 
 class GoalScorer:

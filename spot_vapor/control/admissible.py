@@ -1,0 +1,93 @@
+"""Admissible velocities (Fox et al. 1997, the V_a of the dynamic window): the planner drops candidates that would
+carry Spot into a SOLID obstacle before it could stop.
+
+VAPOR's premise (paper section III.C) is that LiDAR intensity tells pliable vegetation from solid obstacles: grass
+(reflectivity ~0.25), bushes (~0.55) and vines (~0.65) return less than tree trunks, walls and rocks (0.8-0.9).
+The context switch (eq. 11) calls intensities in [0.5, 0.75] i_m vegetation; here a map cell is SOLID when its mean
+return intensity (``Observation.mean_intensity``) is at least ``solid_intensity`` x i_m (default 0.75: above the
+vegetation band). Height is not used: at close range the VLP-16's +15 degree top ring sees a trunk no higher than a
+bush (0.2 m mount + tan 15 deg x 1.5 m = 1.0 m at 1.5 m), so the height map cannot tell them apart.
+
+A candidate (vx, vy, wz) is admissible when Spot's footprint stays clear of every solid cell while it holds the
+candidate for one command period (``control.window.dt_s``) and then for the time it needs to brake
+(|v| / linear_accel, |wz| / angular_accel), traced at constant velocity (an over-estimate of the braking path,
+so the test errs on the safe side). The footprint is ``footprint_circles`` circles of ``footprint_radius_m`` along
+the body's x axis (default three: centres -0.35, 0, +0.35 m, radius 0.3 m, covering Spot's 1.1 m x 0.5 m body and
+a 5 cm margin). When the footprint already overlaps a solid cell (noise, or a trunk seen late), a candidate is
+admissible when it does not get closer than the robot already is, so it can always back away. Zero velocity is
+always admissible. The scorer then picks among what is left (eq. 12 argmax over V_r ∩ V_a).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from spot_vapor.control.arcs import rollout
+from spot_vapor.control.config import ControlConfig
+
+TRACE_RATE_HZ = 20.0     # footprint checks per second along an arc (0.035 m apart at 0.7 m/s)
+
+
+def solid_cells(mean_intensity: np.ndarray, threshold: float) -> np.ndarray:
+    """(n, n) bool: cells whose mean return intensity (0..255, NaN = no return) is >= threshold."""
+    mi = np.asarray(mean_intensity, dtype=np.float64)
+    return np.isfinite(mi) & (mi >= threshold)
+
+
+def footprint_offsets(config) -> np.ndarray:
+    """(C,) body-x offsets (m) of the footprint circles' centres."""
+    c = config.footprint_circles
+    return np.linspace(-config.footprint_half_length_m, config.footprint_half_length_m, c) if c > 1 else np.zeros(1)
+
+
+class AdmissibleFilter:
+    """``mask(obs, candidates) -> (K,) bool``: which candidates Spot can execute and still stop short of a solid."""
+
+    def __init__(self, config: ControlConfig, cell_size_m: float):
+        self.config = config.admissible
+        self.window = config.window
+        self.intensity_max = config.context.intensity_max
+        self.cell_size_m = cell_size_m
+        self.offsets = footprint_offsets(self.config)
+
+    def clearance(self, solid_xy: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray, float]:
+        """((K,) smallest footprint clearance (m) along each candidate's stopping arc, clearance now).
+
+        ``solid_xy`` (S, 2): body-frame centres (m) of the solid cells, each taken as a disc of half a cell. Exact
+        point distances rather than a distance transform, so clearance keeps falling as the footprint moves into
+        a solid it already overlaps (a distance transform reads 0 everywhere inside)."""
+        cfg, win = self.config, self.window
+        c = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
+        speed = np.hypot(c[:, 0], c[:, 1])
+        horizon = win.dt_s + max(float(np.max(speed, initial=0.0)) / win.linear_accel,
+                                 float(np.max(np.abs(c[:, 2]), initial=0.0)) / win.angular_accel)
+        xy, yaw = rollout(c, horizon, TRACE_RATE_HZ)                                   # (K, T, 2), (K, T)
+        ox = self.offsets[None, None, :]
+        centres = np.stack([xy[..., 0:1] + ox * np.cos(yaw)[..., None],
+                            xy[..., 1:2] + ox * np.sin(yaw)[..., None]], axis=-1)     # (K, T, C, 2)
+        reach = 0.5 * self.cell_size_m + cfg.footprint_radius_m
+        gap = np.sqrt(((centres[..., None, :] - solid_xy) ** 2).sum(-1)).min(-1) - reach   # (K, T, C)
+        here = np.stack([self.offsets, np.zeros_like(self.offsets)], axis=-1)
+        now = float(np.sqrt(((here[:, None, :] - solid_xy) ** 2).sum(-1)).min()) - reach
+        return gap.min(axis=(1, 2)), now
+
+    def mask(self, obs, candidates: np.ndarray) -> np.ndarray:
+        c = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
+        keep = np.ones(len(c), dtype=bool)
+        if not self.config.enabled or len(c) == 0:
+            return keep
+        solid = solid_cells(obs.mean_intensity, self.config.solid_intensity * self.intensity_max)
+        rows, cols = np.nonzero(solid)
+        n, beta = solid.shape[0], self.cell_size_m
+        solid_xy = np.stack([(rows - n // 2 + 0.5) * beta, (cols - n // 2 + 0.5) * beta], axis=1)
+        # Only solids the footprint could reach this tick matter: the fastest arc's stopping path plus the body.
+        speed = float(np.abs(c[:, :2]).max() + 1e-9)
+        reach = (speed * (self.window.dt_s + speed / self.window.linear_accel) + self.offsets.max()
+                 + self.config.footprint_radius_m + beta)
+        solid_xy = solid_xy[np.hypot(solid_xy[:, 0], solid_xy[:, 1]) <= reach + 1.0]   # 1 m of slack
+        if len(solid_xy) == 0:
+            return keep
+        along, now = self.clearance(solid_xy, c)
+        keep = along >= min(0.0, now) - 1e-9
+        keep |= np.all(np.abs(c) < 1e-9, axis=1)       # standing still is always allowed
+        return keep
