@@ -130,3 +130,80 @@ def test_a_failing_run_is_reported_and_the_others_go_on(collected, tmp_path, mon
     assert summaries[1].error is None and is_complete(run_path(tmp_path, 1))
     assert any("run 0000 FAILED" in m for m in messages)
     assert collect_module.summarise(summaries)["failed"] == [{"run": 0, "error": "RuntimeError: simulated world failure"}]
+
+
+# ------------------------------------------------------------------------------------------------ the operator
+
+def test_operator_cost_grid_blocks_trees_and_prices_vegetation():
+    from spot_vapor.learning.config import OperatorConfig
+    from spot_vapor.learning.operator import CostGrid
+    from spot_vapor.sim.world import expand_world, load_world
+
+    cfg = OperatorConfig()
+    world = load_world("scenario1")
+    grid = CostGrid(world, expand_world(world), cfg)
+    j, i = grid.index(4.94, 0.0)                       # a trunk of barrier A
+    assert grid.cost[j, i] == cfg.blocked_cost
+    j, i = grid.index(4.8, -6.2)                       # a bush of barrier A
+    assert grid.cost[j, i] == 1.0 + cfg.bush_cost
+    ctg = grid.cost_to_go(world.goal.x, world.goal.y)
+    j0, i0 = grid.index(world.start.x, world.start.y)
+    # the cheapest way to the goal uses a gap: it costs far less than crossing one grown trunk
+    assert np.isfinite(ctg[j0, i0]) and ctg[j0, i0] < 18.0 * 1.5
+
+
+def test_operator_threads_the_gaps_of_scenario1_without_touching_a_tree():
+    """Without its noise, the skilled operator drives through all three barriers of scenario 1 (the real simulator)."""
+    from spot_vapor.config import Config, from_dict
+    from spot_vapor.driver.sim_backend import SimBackend
+    from spot_vapor.learning.operator import Operator
+    from spot_vapor.sim.world import expand_world, load_world
+
+    config = from_dict(Config, {"learning": {"collect": {"operator": {"noise_sigma": [0, 0, 0],
+                                                                     "explore_rate_per_s": 0}}}})
+    world = load_world("scenario1")
+    op = Operator(config.learning.collect.operator, config.control.limits, world, expand_world(world),
+                  np.random.default_rng(0), 0.1)
+    op.waypoint, op.ctg = (world.goal.x, world.goal.y), op.grid.cost_to_go(world.goal.x, world.goal.y)
+    touched, reached = set(), False
+    with SimBackend(world, config.sim, seed=0) as backend:
+        backend.stand()
+        for _ in range(600):
+            state = backend.read_state()
+            if state.solid_contact:
+                touched.add(state.solid_contact)
+            if math.hypot(state.x - world.goal.x, state.y - world.goal.y) < 1.0:
+                reached = True
+                break
+            backend.send_velocity(*op.command(state), 0.5)
+            backend.sleep(0.1)
+    assert reached and not touched, (state.x, state.y, touched)
+
+
+def test_operator_stays_in_limits_and_is_deterministic():
+    from spot_vapor.learning.config import OperatorConfig
+    from spot_vapor.learning.operator import Operator
+    from spot_vapor.sim.world import expand_world, load_world
+
+    world = load_world("scenario2")
+    plants = expand_world(world)
+    runs = []
+    for _ in range(2):
+        op = Operator(OperatorConfig(), VelocityLimits(), world, plants, np.random.default_rng(4), 0.1)
+        runs.append(_drive(op, 200)[0])
+    np.testing.assert_array_equal(runs[0], runs[1])
+    lim = VelocityLimits()
+    cmds = runs[0]
+    assert cmds[:, 0].min() >= lim.vx_min and cmds[:, 0].max() <= lim.vx_max
+    assert np.abs(cmds[:, 1]).max() <= lim.vy_max and np.abs(cmds[:, 2]).max() <= lim.wz_max
+    assert cmds[:, 0].mean() > 0.2                     # it drives, mostly forward
+
+
+def test_collect_with_the_operator_records_who_drove(tmp_path):
+    from spot_vapor.config import load_config as load
+
+    config = load(None, {"learning.collect.driver": "operator"})
+    summaries = collect(tmp_path, 1, MINUTES, 7, config, progress=None)
+    assert summaries[0].error is None and is_complete(run_path(tmp_path, 0))
+    header = read_rawlog(run_path(tmp_path, 0)).header
+    assert header["info"]["driver"] == "operator"

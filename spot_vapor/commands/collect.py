@@ -1,6 +1,7 @@
-"""`spot-vapor collect --backend sim --worlds N --minutes M [--seed S] --out DIR [--workers W]`.
+"""`spot-vapor collect --backend sim --worlds N --minutes M [--seed S] --out DIR [--workers W] [--driver D]`.
 
-Drives the simulated Spot like a teleoperator through N procedurally generated worlds (world i: seed S*1000+i),
+Drives the simulated Spot like a teleoperator (``--driver wander``: random; ``operator``: skilled, plans through
+the world) through N procedurally generated worlds (world i: seed S*1000+i),
 M minutes of sim time each, one raw log per run in DIR (run-0000.vlog, ...). Progress goes to stderr; a final JSON
 summary (sim minutes, bytes per minute, sim minutes per wall minute) to stdout. Rerunning skips complete runs and
 redoes incomplete ones, so an interrupted collection resumes where it stopped. A run that fails is reported and
@@ -20,6 +21,8 @@ def add_arguments(parser):
     parser.add_argument("--seed", type=int, default=None, help="collection seed (default: config seed)")
     parser.add_argument("--out", required=True, metavar="DIR", help="directory of the raw logs")
     parser.add_argument("--workers", type=int, default=1, help="parallel simulator processes (default 1)")
+    parser.add_argument("--driver", choices=["wander", "operator"], default=None,
+                        help="who drives: the random wanderer or the skilled operator (default: config, wander)")
     parser.add_argument("--config", metavar="YAML", default=None, help="configuration file (default configs/default.yaml)")
 
 
@@ -27,7 +30,7 @@ def main(args) -> int:
     from spot_vapor.config import ConfigError, load_config
     from spot_vapor.learning.collect import collect, summarise
 
-    config = load_config(args.config)
+    config = load_config(args.config, {"learning.collect.driver": args.driver} if args.driver else None)
     if args.worlds < 1:
         raise ConfigError("--worlds", "", f"expected >= 1, got {args.worlds}")
     if not args.minutes > 0:

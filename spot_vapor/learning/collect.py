@@ -88,8 +88,14 @@ def collect_run(index: int, seed: int, minutes: float, config: Config, out_dir: 
     with SimBackend(world, config.sim, seed=ws) as backend:
         backend.stand()
         b = world.bounds
-        wanderer = Wanderer(cc.wander, config.control.limits, (b.xmin, b.ymin, b.xmax, b.ymax), rng, dt,
-                            route=((world.start.x, world.start.y), (world.goal.x, world.goal.y)))
+        if cc.driver == "operator":
+            from spot_vapor.learning.operator import Operator
+            from spot_vapor.sim.world import expand_world
+
+            wanderer = Operator(cc.operator, config.control.limits, world, expand_world(world), rng, dt)
+        else:
+            wanderer = Wanderer(cc.wander, config.control.limits, (b.xmin, b.ymin, b.xmax, b.ymax), rng, dt,
+                                route=((world.start.x, world.start.y), (world.goal.x, world.goal.y)))
         maps, maps_scan_time = None, math.nan
         collisions, last_contact = 0, None
         next_report = 30.0
@@ -104,6 +110,7 @@ def collect_run(index: int, seed: int, minutes: float, config: Config, out_dir: 
                         world=world.name, extras=_numeric_extras(state), solid_contact_reported=True,
                         flush_interval_s=cc.flush_interval_s,
                         info={"run_index": index, "seed": seed, "world_seed": ws, "minutes": minutes,
+                              "driver": cc.driver,
                               "world_yaml": world_to_yaml(world), "command_rate_hz": cc.command_rate_hz,
                               "command_duration_s": cc.command_duration_s})
                 if scan is not None and scan.time_s != maps_scan_time:

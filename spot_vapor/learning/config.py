@@ -206,16 +206,62 @@ class WanderConfig:
 
 
 @dataclass
+class OperatorConfig:
+    """The skilled teleoperator of `spot-vapor collect --driver operator` (learning/operator.py). Costs are per
+    metre relative to open ground (1); m, m/s, rad/s, s."""
+
+    cell_m: float = 0.2               # planning grid
+    clearance_m: float = 0.6          # solids grown by this (Spot's half length, and a margin)
+    blocked_cost: float = 200.0       # inside a grown solid: finite, so a robot too close still gets out
+    bush_cost: float = 12.0
+    vine_cost: float = 4.0
+    grass_cost: float = 0.3
+    route_fraction: float = 0.6       # waypoints near the world's start-goal route (its vegetation)
+    waypoint_min_m: float = 8.0
+    waypoint_max_m: float = 20.0
+    waypoint_timeout_s: float = 60.0  # give a waypoint up after this long
+    lookahead_m: float = 1.2          # the bearing to follow: lowest cost-to-go on this circle
+    turn_penalty: float = 0.5         # cost per rad of bearing change, so the operator does not wobble
+    turn_gain: float = 1.5            # rad/s per rad of heading error
+    cruise_vx: float = 0.55
+    noise_theta: float = 1.0          # OU noise on the commands: reversion 1/s ...
+    noise_sigma: tuple[float, float, float] = (0.12, 0.1, 0.25)   # ... and scale per axis per sqrt(s)
+    explore_rate_per_s: float = 0.03  # random-command spells start this often ...
+    explore_s: float = 3.0            # ... and last up to this long
+    stuck_window_s: float = 3.0
+    recovery_s: float = 1.5
+
+    def validate(self):
+        problems = [(k, "must be > 0") for k in ("cell_m", "blocked_cost", "waypoint_min_m", "waypoint_timeout_s",
+                                                 "lookahead_m", "turn_gain", "cruise_vx", "noise_theta",
+                                                 "explore_s", "stuck_window_s", "recovery_s")
+                    if getattr(self, k) <= 0]
+        problems += [(k, "must be >= 0") for k in ("clearance_m", "bush_cost", "vine_cost", "grass_cost",
+                                                   "turn_penalty", "explore_rate_per_s") if getattr(self, k) < 0]
+        if self.waypoint_max_m < self.waypoint_min_m:
+            problems.append(("waypoint_max_m", "must be >= waypoint_min_m"))
+        if not 0.0 <= self.route_fraction <= 1.0:
+            problems.append(("route_fraction", "must be within [0, 1]"))
+        return problems
+
+
+@dataclass
 class CollectConfig:
     """`spot-vapor collect`: command rate and duration (Spot-style expiring commands), logging cadence."""
 
     command_rate_hz: float = 10.0        # one command (and one log record) per tick
     command_duration_s: float = 0.5      # each command expires after this long unless replaced
     flush_interval_s: float = 1.0        # raw log flushed about this often (log time), so a crash loses <= 1 s
+    # Who drives: "wander" (the random teleoperator, learning/wander.py) or "operator" (the skilled one that
+    # plans through the world, learning/operator.py).
+    driver: str = "wander"
     wander: WanderConfig = field(default_factory=WanderConfig)
+    operator: OperatorConfig = field(default_factory=OperatorConfig)
 
     def validate(self):
         problems = []
+        if self.driver not in ("wander", "operator"):
+            problems.append(("driver", "expected 'wander' or 'operator'"))
         if not 1.0 <= self.command_rate_hz <= 50.0:
             problems.append(("command_rate_hz", "must be within 1..50 Hz"))
         if self.command_duration_s <= 0:

@@ -1,0 +1,223 @@
+"""A skilled teleoperator for data collection: drives to random waypoints the way a field operator would, with noise.
+
+The paper's dataset was driven by a person who sees the trees, threads the gaps between them, pushes through grass,
+goes around bushes when that is cheap, and does not spin inside vines. The Wanderer (learning/wander.py) only
+wanders; most of its episodes end against a trunk, so the critic rarely sees a gap being used. This operator knows
+the world (privileged, like the person's eyes) and plans on it; what reaches the log is only what any log holds:
+state, command and the LiDAR maps. Nothing privileged enters the dataset.
+
+- Cost grid over the world (``cell_m``): solid objects (trees, walls, rocks) grown by ``clearance_m`` cost
+  ``blocked_cost`` per metre (finite, so a robot that is already too close can still get out), bushes
+  ``bush_cost``, vines ``vine_cost``, grass ``grass_cost``, open ground 1.
+- Waypoints 8-20 m away, drawn near the world's start-goal route ``route_fraction`` of the time. Per waypoint, one
+  Dijkstra run (scipy) gives the cost-to-go of every cell.
+- Each tick: the direction of lowest cost-to-go on a circle of ``lookahead_m`` around the robot is the bearing to
+  follow. Outside vines: turn toward it (``turn_gain``), slower the larger the error. Inside a vine patch: step
+  holonomically (vx, vy, no turn), which is what keeps Spot from winding vines around its legs.
+- Noise, so the log holds contrasts and not only good actions: Ornstein-Uhlenbeck noise on every axis, and
+  "explore" spells (``explore_rate_per_s``, ``explore_s``) of random commands from the velocity box.
+- Stuck (moved < 25% of the commanded distance over 3 s) or touching a solid: back up, with a random sideways
+  component, for ``recovery_s``.
+
+``command(state) -> (vx, vy, wz)``; ``recoveries`` and ``mode_time_s`` as the Wanderer has them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from spot_vapor.control.config import VelocityLimits
+from spot_vapor.learning.config import OperatorConfig
+
+LOOKAHEAD_BEARINGS = 32
+
+
+def _wrap(angle):
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+class CostGrid:
+    """Per-cell traversal cost of a world (rows = y, columns = x, like an image), and its grid graph."""
+
+    def __init__(self, world, plants, config: OperatorConfig):
+        b, cell = world.bounds, config.cell_m
+        self.xmin, self.ymin, self.cell = b.xmin, b.ymin, cell
+        self.nx, self.ny = int(math.ceil(b.width / cell)), int(math.ceil(b.height / cell))
+        xs = b.xmin + (np.arange(self.nx) + 0.5) * cell
+        ys = b.ymin + (np.arange(self.ny) + 0.5) * cell
+        cost = np.ones((self.ny, self.nx))
+        self.vine = np.zeros((self.ny, self.nx), dtype=bool)
+        extra = {"bush": config.bush_cost, "vine": config.vine_cost, "grass": config.grass_cost}
+        for p in plants:
+            solid = p.solid
+            grow = config.clearance_m if solid else 0.1
+            size = (max(p.length, p.thickness) / 2 if p.type == "wall" else p.radius) + grow
+            i0, i1 = np.searchsorted(xs, [p.x - size, p.x + size])
+            j0, j1 = np.searchsorted(ys, [p.y - size, p.y + size])
+            if i0 >= i1 or j0 >= j1:
+                continue
+            gx, gy = np.meshgrid(xs[i0:i1], ys[j0:j1])
+            if p.type == "wall":
+                c, s = math.cos(p.yaw), math.sin(p.yaw)
+                dx, dy = gx - p.x, gy - p.y
+                dist = np.hypot(np.maximum(np.abs(c * dx + s * dy) - p.length / 2, 0.0),
+                                np.maximum(np.abs(-s * dx + c * dy) - p.thickness / 2, 0.0))
+            else:
+                dist = np.hypot(gx - p.x, gy - p.y) - p.radius
+            inside = dist < grow
+            window = cost[j0:j1, i0:i1]
+            if solid:
+                window[inside] = config.blocked_cost
+            else:
+                window[inside] = np.maximum(window[inside], 1.0 + extra.get(p.type, 0.0))
+                if p.type == "vine":
+                    self.vine[j0:j1, i0:i1] |= inside
+        self.cost = cost
+        self.graph = self._graph(cost)
+
+    def _graph(self, cost):
+        """8-connected grid graph; an edge costs its length times the mean cost of its two cells."""
+        ny, nx = cost.shape
+        idx = np.arange(ny * nx).reshape(ny, nx)
+        rows, cols, weights = [], [], []
+        for dj, di in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            a_cols = slice(0, nx - di) if di >= 0 else slice(-di, nx)
+            b_cols = slice(di, nx) if di >= 0 else slice(0, nx + di)
+            a, b = idx[0:ny - dj, a_cols].ravel(), idx[dj:ny, b_cols].ravel()
+            w = 0.5 * (cost.ravel()[a] + cost.ravel()[b]) * self.cell * math.hypot(dj, di)
+            rows += [a, b]
+            cols += [b, a]
+            weights += [w, w]
+        n = ny * nx
+        return coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(n, n)).tocsr()
+
+    def index(self, x, y):
+        """(row, col) of world points, clipped to the grid."""
+        i = np.clip(np.floor((np.asarray(x) - self.xmin) / self.cell).astype(int), 0, self.nx - 1)
+        j = np.clip(np.floor((np.asarray(y) - self.ymin) / self.cell).astype(int), 0, self.ny - 1)
+        return j, i
+
+    def cost_to_go(self, x: float, y: float) -> np.ndarray:
+        """(ny, nx) cost of the cheapest path from every cell to (x, y)."""
+        j, i = self.index(x, y)
+        return dijkstra(self.graph, directed=False, indices=int(j * self.nx + i)).reshape(self.ny, self.nx)
+
+
+class Operator:
+    """``command(state) -> (vx, vy, wz)`` once per control tick of ``dt_s`` seconds (world frame = odom frame)."""
+
+    def __init__(self, config: OperatorConfig, limits: VelocityLimits, world, plants, rng: np.random.Generator,
+                 dt_s: float = 0.1):
+        self.cfg, self.limits, self.rng, self.dt = config, limits, rng, float(dt_s)
+        self.world = world
+        self.grid = CostGrid(world, plants, config)
+        self.route = ((world.start.x, world.start.y), (world.goal.x, world.goal.y))
+        self.recoveries = 0
+        self.mode_time_s: dict[str, float] = {}
+        self.mode, self.mode_left_s = "drive", 0.0
+        self.noise = np.zeros(3)
+        self.recovery_cmd = np.zeros(3)
+        self.explore_cmd = np.zeros(3)
+        self.waypoint = None
+        self.ctg = None
+        self.waypoint_age_s = 0.0
+        self._history: deque = deque()     # (t, x, y, commanded speed)
+        self._last_speed = 0.0
+
+    # -- waypoints -----------------------------------------------------------------------------------------
+    def _new_waypoint(self, x: float, y: float) -> None:
+        c, b = self.cfg, self.world.bounds
+        for _ in range(50):
+            if self.rng.random() < c.route_fraction:
+                (x0, y0), (x1, y1) = self.route
+                u = self.rng.random()
+                px, py = x0 + u * (x1 - x0), y0 + u * (y1 - y0)
+                px, py = px + self.rng.normal(0, 2.0), py + self.rng.normal(0, 2.0)
+            else:
+                px, py = self.rng.uniform(b.xmin + 1, b.xmax - 1), self.rng.uniform(b.ymin + 1, b.ymax - 1)
+            px, py = float(np.clip(px, b.xmin + 1, b.xmax - 1)), float(np.clip(py, b.ymin + 1, b.ymax - 1))
+            j, i = self.grid.index(px, py)
+            if c.waypoint_min_m <= math.hypot(px - x, py - y) <= c.waypoint_max_m and \
+                    self.grid.cost[j, i] < c.blocked_cost:
+                break
+        self.waypoint = (px, py)
+        self.ctg = self.grid.cost_to_go(px, py)
+        self.waypoint_age_s = 0.0
+
+    # -- stuck detection -------------------------------------------------------------------------------------
+    def _stuck(self, state, commanded_speed: float) -> bool:
+        c = self.cfg
+        self._history.append((state.time_s, state.x, state.y, commanded_speed))
+        while self._history and state.time_s - self._history[0][0] > c.stuck_window_s:
+            self._history.popleft()
+        t0, x0, y0, _ = self._history[0]
+        if state.time_s - t0 < c.stuck_window_s - 1.5 * self.dt:
+            return False
+        expected = sum(h[3] for h in self._history) * self.dt
+        return expected > 0.3 and math.hypot(state.x - x0, state.y - y0) < 0.25 * expected
+
+    # -- the driving itself ------------------------------------------------------------------------------------
+    def _follow(self, state) -> np.ndarray:
+        c, lim = self.cfg, self.limits
+        bearings = np.linspace(-np.pi, np.pi, LOOKAHEAD_BEARINGS, endpoint=False)
+        px = state.x + c.lookahead_m * np.cos(state.yaw + bearings)
+        py = state.y + c.lookahead_m * np.sin(state.yaw + bearings)
+        j, i = self.grid.index(px, py)
+        score = self.ctg[j, i] + c.turn_penalty * np.abs(bearings)
+        err = float(bearings[int(np.argmin(score))])
+        rj, ri = self.grid.index(state.x, state.y)
+        if self.grid.vine[rj, ri]:
+            speed = c.cruise_vx
+            return np.array([speed * math.cos(err), np.clip(speed * math.sin(err), -lim.vy_max, lim.vy_max), 0.0])
+        wz = float(np.clip(c.turn_gain * err, -lim.wz_max, lim.wz_max))
+        vx = c.cruise_vx * max(0.0, math.cos(err)) ** 2 if abs(err) < 1.2 else 0.0
+        return np.array([vx, 0.0, wz])
+
+    def command(self, state) -> tuple[float, float, float]:
+        c, lim, dt = self.cfg, self.limits, self.dt
+        if self.waypoint is None or math.hypot(state.x - self.waypoint[0], state.y - self.waypoint[1]) < 1.0 \
+                or self.waypoint_age_s > c.waypoint_timeout_s:
+            self._new_waypoint(state.x, state.y)
+        self.waypoint_age_s += dt
+        self.mode_left_s -= dt
+        stuck = self._stuck(state, self._last_speed)
+        if self.mode == "drive":
+            if state.solid_contact is not None or stuck:
+                self._start_recovery()
+            elif self.rng.random() < c.explore_rate_per_s * dt:
+                self.mode, self.mode_left_s = "explore", self.rng.uniform(0.5, c.explore_s)
+        elif self.mode_left_s <= 0:
+            self.mode = "drive"
+            self._history.clear()
+        if self.mode == "recover":
+            cmd = self.recovery_cmd.copy()
+        elif self.mode == "explore":
+            if self.rng.random() < dt / 0.5:        # a new random command about every 0.5 s
+                self.explore_cmd = np.array([self.rng.uniform(lim.vx_min, lim.vx_max),
+                                             self.rng.uniform(-lim.vy_max, lim.vy_max) * (self.rng.random() < 0.3),
+                                             self.rng.uniform(-lim.wz_max, lim.wz_max)])
+            cmd = self.explore_cmd.copy()
+        else:
+            cmd = self._follow(state)
+        # OU noise on every axis while driving (the operator's hand is not steady).
+        self.noise += -c.noise_theta * self.noise * dt + np.asarray(c.noise_sigma) * math.sqrt(dt) * \
+            self.rng.normal(size=3)
+        if self.mode == "drive":
+            cmd = cmd + self.noise
+        cmd = np.array([np.clip(cmd[0], lim.vx_min, lim.vx_max), np.clip(cmd[1], -lim.vy_max, lim.vy_max),
+                        np.clip(cmd[2], -lim.wz_max, lim.wz_max)])
+        self._last_speed = float(np.hypot(cmd[0], cmd[1]))
+        self.mode_time_s[self.mode] = self.mode_time_s.get(self.mode, 0.0) + dt
+        return float(cmd[0]), float(cmd[1]), float(cmd[2])
+
+    def _start_recovery(self) -> None:
+        self.mode, self.mode_left_s = "recover", self.cfg.recovery_s
+        self.recovery_cmd = np.array([-0.3, self.rng.choice([-1.0, 1.0]) * self.rng.uniform(0.0, 0.3), 0.0])
+        self.recoveries += 1
+        self._history.clear()
