@@ -29,6 +29,7 @@ control:                        # docs/control.md
   goal_tolerance_m: 1.0         # without a world (real robot); a world's goal.tolerance wins
   time_limit_s: 120             # without a world (real robot); a world's time_limit_s wins
   entrapment_window_s: 2.0      # entrapped: < 10% of the commanded speed for this long
+  decision_period_s: 0.5        # a decision is held this long (one dataset transition); 0 = every tick
   limits:                       # V_s
     vx_min: -0.6
     vx_max: 0.7
@@ -50,6 +51,12 @@ control:                        # docs/control.md
     min_cells: 3
     min_dwell_s: 1.0            # hysteresis
     no_intensity: stability     # no intensity in the scan: decide on S_p alone (or: nonholonomic)
+  admissible:                   # V_a: drop candidates that reach a solid before Spot can stop (docs/control.md)
+    enabled: true
+    solid_intensity: 0.75       # x i_m: mean return intensity of a solid cell (above eq. 11's vegetation band)
+    footprint_circles: 3        # circles along body x, centres -0.35..+0.35 m, radius 0.3 m
+    footprint_half_length_m: 0.35
+    footprint_radius_m: 0.3
   safety:
     max_state_age_s: 0.5
     max_scan_age_s: 0.5
@@ -93,6 +100,15 @@ learning:
     command_rate_hz: 10          # one command and one log record per tick
     command_duration_s: 0.5      # Spot-style expiring command
     flush_interval_s: 1.0        # raw log flushed about once per second of log time
+    driver: wander               # wander (random teleoperator) | operator (skilled, plans through the world)
+    operator:                    # `--driver operator` (learning/operator.py, docs/data.md)
+      clearance_m: 0.6           # solids grown by this on the 0.2 m cost grid
+      bush_cost: 12.0            # extra cost per metre over open ground (1)
+      vine_cost: 4.0
+      grass_cost: 0.3
+      cruise_vx: 0.55
+      noise_sigma: [0.12, 0.1, 0.25]   # OU noise on vx, vy, wz per sqrt(s)
+      explore_rate_per_s: 0.03   # random-command spells (up to explore_s = 3 s)
     wander:                      # the teleoperator-like command generator
       cruise_vx: 0.45            # m/s, OU mean forward speed
       seek_fraction: 0.6         # phases spent heading to a random waypoint

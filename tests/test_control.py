@@ -358,12 +358,36 @@ class RandomScores:
 def test_loop_sends_the_argmax_candidate():
     be = KinematicBackend()
     scorer = RandomScores()
-    run_trial(be, (100.0, 0.0), scorer, config(), time_limit_s=2.0, handle_signals=False)
+    run_trial(be, (100.0, 0.0), scorer, config(decision_period_s=0.0), time_limit_s=2.0, handle_signals=False)
     sent = np.array([s[1:] for s in be.sent])
     assert len(sent) == len(scorer.calls) >= 15
     for (cands, scores), cmd in zip(scorer.calls, sent):
         assert cmd == pytest.approx(cands[np.argmax(scores)].astype(float), abs=1e-6)
         assert not cmd == pytest.approx(cands[np.argmin(scores)].astype(float), abs=1e-6)
+
+
+def test_loop_holds_each_decision_for_one_transition():
+    """The critic scores 0.5 s actions: at 10 Hz a decision is made every 5th tick and held in between."""
+    be = KinematicBackend()
+    scorer = RandomScores()
+    run_trial(be, (100.0, 0.0), scorer, config(), time_limit_s=3.0, handle_signals=False)
+    sent = np.array([s[1:] for s in be.sent])
+    assert len(sent) >= 25 and len(scorer.calls) == pytest.approx(len(sent) / 5, abs=1)
+    for k, (cands, scores) in enumerate(scorer.calls):
+        block = sent[5 * k:5 * k + 5]
+        assert np.all(block == block[0]) and block[0] == pytest.approx(cands[np.argmax(scores)], abs=1e-6)
+
+
+def test_a_held_decision_ends_early_when_it_stops_being_admissible_or_the_plane_changes():
+    from spot_vapor.control.loop import HeldDecision
+
+    planner = Planner(config().control, BETA)
+    hold = HeldDecision(np.array([0.7, 0.0, 0.0]), "nonholonomic", False, until_s=1.0)
+    assert hold.still_valid(0.5, False, obs(), planner, policy=False)
+    assert not hold.still_valid(1.0, False, obs(), planner, policy=False)            # the period is over
+    assert not hold.still_valid(0.5, True, obs(), planner, policy=False)             # the switch went holonomic
+    trunk = obs(mean_intensity=intensity_with_trunk())
+    assert not hold.still_valid(0.5, False, trunk, planner, policy=False)            # a trunk appeared ahead
 
 
 def test_loop_reaches_a_goal_and_reports_metrics(tmp_path):

@@ -166,6 +166,10 @@ class ControlConfig:
     goal_tolerance_m: float = 1.0    # used when no world gives one (real robot)
     time_limit_s: float = 120.0      # used when no world gives one (real robot)
     entrapment_window_s: float = 2.0  # same definition as `spot-vapor drive` (outcome.EntrapmentDetector)
+    # A decision (plan + score + argmax, or a policy's act) is held this long: one dataset transition (0.5 s).
+    # Re-decided early when the context switch changes the plane or the held command stops being admissible.
+    # 0 = decide every tick.
+    decision_period_s: float = 0.5
     limits: VelocityLimits = field(default_factory=VelocityLimits)
     window: WindowConfig = field(default_factory=WindowConfig)
     context: ContextConfig = field(default_factory=ContextConfig)
@@ -185,4 +189,6 @@ class ControlConfig:
             problems.append(("time_limit_s", "must be > 0"))
         if self.entrapment_window_s <= 0:
             problems.append(("entrapment_window_s", "must be > 0"))
+        if not 0.0 <= self.decision_period_s <= self.command_duration_s + 1e-9:
+            problems.append(("decision_period_s", "must be within 0..command_duration_s"))
         return problems

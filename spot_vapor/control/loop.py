@@ -8,6 +8,10 @@ real time on Spot and faster than real time in the simulator):
 
 A Policy scorer (has ``act``) replaces plan/score/argmax by its action clipped to V_s (see scorers/base.py).
 
+Decisions are held: the chosen command is sent again for ``control.decision_period_s`` (0.5 s, the span of one
+dataset transition) unless the context switch changes the plane or (planner methods) the command stops being
+admissible; perception, the end checks and the safety checks still run every tick.
+
 End of a trial, checked every tick in this order: ``collision`` (state.solid_contact is not None; the real robot
 always reports None), ``out_of_bounds`` (world bounds, when a world is given), ``reached`` (within goal tolerance),
 ``entrapped`` (outcome.EntrapmentDetector, the definition `spot-vapor drive` uses), ``timeout``. Aborted runs:
@@ -93,6 +97,25 @@ class TrialResult:
         })
 
 
+@dataclass
+class HeldDecision:
+    """The command chosen at the last decision, held for ``control.decision_period_s``: the critic scored it as a
+    0.5 s action (the dataset's transitions span 0.5 s), so re-deciding every 0.1 s tick lets noise in Q flip the
+    argmax back and forth (the forward/backward dithering of the first evaluations)."""
+
+    command: np.ndarray
+    mode: str
+    holonomic: bool
+    until_s: float
+
+    def still_valid(self, elapsed: float, holonomic: bool, obs, planner, policy: bool) -> bool:
+        """Keep it while the period lasts, the context switch keeps the plane, and (planner methods) the command
+        is still admissible in this tick's maps."""
+        if elapsed >= self.until_s - 1e-9 or holonomic != self.holonomic:
+            return False
+        return policy or planner.is_admissible(obs, self.command)
+
+
 def compose(a, b):
     """Pose a ∘ b for (x, y, yaw) tuples."""
     ca, sa = math.cos(a[2]), math.sin(a[2])
@@ -160,6 +183,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
     trajectory, modes, currents, scorer_ms, tick_ms = [], [], [], [], []
     safety_stops: dict[str, int] = {}
     mode_switches, last_holonomic = 0, None
+    hold: HeldDecision | None = None
     outcome, message = None, ""
     command = np.zeros(3)
     start_xy = goal_xy = (math.nan, math.nan)
@@ -251,8 +275,9 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                         decision = context.update(obs)
                         holonomic = {"context": decision.holonomic, "holonomic": True,
                                      "nonholonomic": False}.get(planning_mode, decision.holonomic)
-                        if policy:
-                            candidates = None
+                        if hold is not None and hold.still_valid(elapsed, holonomic, obs, planner, policy):
+                            chosen, mode = hold.command.copy(), hold.mode   # mid-step: keep the decision
+                        elif policy:
                             ms["plan"] = (time.perf_counter() - t0) * 1e3
                             t0 = time.perf_counter()
                             chosen = clip_to_limits(scorer.act(obs), ctl)
@@ -275,7 +300,11 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                                 if last_holonomic is not None and holonomic != last_holonomic:
                                     mode_switches += 1
                                 last_holonomic = holonomic
-                        scorer_ms.append(ms["score"])
+                        if ms["score"] is not None:
+                            scorer_ms.append(ms["score"])
+                            hold = HeldDecision(chosen.copy(), mode, holonomic, elapsed + ctl.decision_period_s)
+                if problem is not None:
+                    hold = None         # after any stop, decide afresh
                 sent, reason = safety.filter(chosen, problem)
                 if reason is not None:
                     mode = "stopped"

@@ -52,6 +52,12 @@ class Planner:
             out["wz"] = reachable_interval(c[2], -lim.wz_max, lim.wz_max, win.angular_accel, win.dt_s)
         return out
 
+    def is_admissible(self, obs, command) -> bool:
+        """Whether one (3,) command is still in V_a for this observation (always, without the cut)."""
+        if self.admissible is None or obs is None:
+            return True
+        return bool(self.admissible.mask(obs, np.asarray(command, dtype=np.float64).reshape(1, 3))[0])
+
     def plan(self, obs, current_command, holonomic: bool) -> np.ndarray:
         """Grid over V_s ∩ V_r, cut to V_a when there is an observation (and a cell size)."""
         win = self.config.window
