@@ -33,6 +33,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from spot_vapor.control.config import VelocityLimits
 from spot_vapor.learning.config import OperatorConfig
+from spot_vapor.sim.world import footprint_distance_window
 
 LOOKAHEAD_BEARINGS = 32
 
@@ -56,25 +57,16 @@ class CostGrid:
         for p in plants:
             solid = p.solid
             grow = config.clearance_m if solid else 0.1
-            size = (max(p.length, p.thickness) / 2 if p.type == "wall" else p.radius) + grow
-            i0, i1 = np.searchsorted(xs, [p.x - size, p.x + size])
-            j0, j1 = np.searchsorted(ys, [p.y - size, p.y + size])
-            if i0 >= i1 or j0 >= j1:
+            window = footprint_distance_window(p, xs, ys, grow)
+            if window is None:
                 continue
-            gx, gy = np.meshgrid(xs[i0:i1], ys[j0:j1])
-            if p.type == "wall":
-                c, s = math.cos(p.yaw), math.sin(p.yaw)
-                dx, dy = gx - p.x, gy - p.y
-                dist = np.hypot(np.maximum(np.abs(c * dx + s * dy) - p.length / 2, 0.0),
-                                np.maximum(np.abs(-s * dx + c * dy) - p.thickness / 2, 0.0))
-            else:
-                dist = np.hypot(gx - p.x, gy - p.y) - p.radius
+            (j0, j1, i0, i1), dist = window
             inside = dist < grow
-            window = cost[j0:j1, i0:i1]
+            cells = cost[j0:j1, i0:i1]
             if solid:
-                window[inside] = config.blocked_cost
+                cells[inside] = config.blocked_cost
             else:
-                window[inside] = np.maximum(window[inside], 1.0 + extra.get(p.type, 0.0))
+                cells[inside] = np.maximum(cells[inside], 1.0 + extra.get(p.type, 0.0))
                 if p.type == "vine":
                     self.vine[j0:j1, i0:i1] |= inside
         self.cost = cost

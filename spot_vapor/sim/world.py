@@ -553,6 +553,26 @@ def _expand_patch(world: World, index: int, patch: Patch) -> list[Plant]:
                   radius=float(radii[i]), reflectivity=float(reflectivity)) for i in idx]
 
 
+def footprint_distance_window(plant: Plant, xs: np.ndarray, ys: np.ndarray, within: float):
+    """Distances (m) from grid points to ``plant``'s footprint over the window of the grid (x coordinates ``xs``,
+    y coordinates ``ys``, both ascending) that lies within ``within`` of it: ((j0, j1, i0, i1), (j1-j0, i1-i0)
+    array, negative inside a disc's radius, 0 inside a wall), or None when the window is empty."""
+    p = plant
+    reach = (max(p.length, p.thickness) / 2 if p.type == "wall" else p.radius) + within
+    i0, i1 = np.searchsorted(xs, [p.x - reach, p.x + reach])
+    j0, j1 = np.searchsorted(ys, [p.y - reach, p.y + reach])
+    if i0 >= i1 or j0 >= j1:
+        return None
+    gx, gy = np.meshgrid(xs[i0:i1], ys[j0:j1])
+    if p.type == "wall":
+        c, s = math.cos(p.yaw), math.sin(p.yaw)
+        dx, dy = gx - p.x, gy - p.y
+        ex = np.maximum(np.abs(c * dx + s * dy) - p.length / 2, 0.0)
+        ey = np.maximum(np.abs(-s * dx + c * dy) - p.thickness / 2, 0.0)
+        return (int(j0), int(j1), int(i0), int(i1)), np.hypot(ex, ey)
+    return (int(j0), int(j1), int(i0), int(i1)), np.hypot(gx - p.x, gy - p.y) - p.radius
+
+
 def clear_path_exists(world: World, plants: list[Plant] | None = None, *, clearance: float = 0.35,
                       blocking: frozenset[str] | set[str] = SOLID_TYPES, cell: float = 0.1) -> bool:
     """Whether a disc of radius ``clearance`` (m) can move from the start to within goal tolerance inside the
@@ -572,20 +592,10 @@ def clear_path_exists(world: World, plants: list[Plant] | None = None, *, cleara
     for p in plants:
         if p.type not in blocking:
             continue
-        reach = (max(p.length, p.thickness) / 2 if p.type == "wall" else p.radius) + clearance
-        i0, i1 = np.searchsorted(xs, [p.x - reach, p.x + reach])
-        j0, j1 = np.searchsorted(ys, [p.y - reach, p.y + reach])
-        if i0 >= i1 or j0 >= j1:
+        window = footprint_distance_window(p, xs, ys, clearance)
+        if window is None:
             continue
-        gx, gy = np.meshgrid(xs[i0:i1], ys[j0:j1])
-        if p.type == "wall":
-            c, s = math.cos(p.yaw), math.sin(p.yaw)
-            dx, dy = gx - p.x, gy - p.y
-            ex = np.maximum(np.abs(c * dx + s * dy) - p.length / 2, 0.0)
-            ey = np.maximum(np.abs(-s * dx + c * dy) - p.thickness / 2, 0.0)
-            dist = np.hypot(ex, ey)
-        else:
-            dist = np.hypot(gx - p.x, gy - p.y) - p.radius
+        (j0, j1, i0, i1), dist = window
         blocked[j0:j1, i0:i1] |= dist < clearance
     labels, _ = ndimage.label(~blocked)
     si = int(round((world.start.x - b.xmin) / cell))
