@@ -54,9 +54,9 @@ control:                        # docs/control.md
   admissible:                   # V_a: drop candidates that reach a solid before Spot can stop (docs/control.md)
     enabled: true
     solid_intensity: 0.75       # x i_m: mean return intensity of a solid cell (above eq. 11's vegetation band)
-    footprint_circles: 3        # circles along body x, centres -0.35..+0.35 m, radius 0.3 m
+    footprint_circles: 3        # circles along body x, centres -0.35..+0.35 m, radius 0.28 m
     footprint_half_length_m: 0.35
-    footprint_radius_m: 0.3
+    footprint_radius_m: 0.28
   safety:
     max_state_age_s: 0.5
     max_scan_age_s: 0.5

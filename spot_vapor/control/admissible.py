@@ -12,8 +12,8 @@ A candidate (vx, vy, wz) is admissible when Spot's footprint stays clear of ever
 candidate for one command period (``control.window.dt_s``) and then for the time it needs to brake
 (|v| / linear_accel, |wz| / angular_accel), traced at constant velocity (an over-estimate of the braking path,
 so the test errs on the safe side). The footprint is ``footprint_circles`` circles of ``footprint_radius_m`` along
-the body's x axis (default three: centres -0.35, 0, +0.35 m, radius 0.3 m, covering Spot's 1.1 m x 0.5 m body and
-a 5 cm margin). When the footprint already overlaps a solid cell (noise, or a trunk seen late), a candidate is
+the body's x axis (default three: centres -0.35, 0, +0.35 m, radius 0.28 m, covering Spot's 1.1 m x 0.5 m body
+and a 3 cm margin); a solid cell is a disc of a quarter cell around its centre. When the footprint already overlaps a solid cell (noise, or a trunk seen late), a candidate is
 admissible when it does not get closer than the robot already is, so it can always back away. Zero velocity is
 always admissible. The scorer then picks among what is left (eq. 12 argmax over V_r ∩ V_a).
 """
@@ -22,10 +22,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from spot_vapor.control.arcs import rollout
+from spot_vapor.control.arcs import lookup, rollout
 from spot_vapor.control.config import ControlConfig
 
 TRACE_RATE_HZ = 20.0     # footprint checks per second along an arc (0.035 m apart at 0.7 m/s)
+SOLID_CELL_RADIUS = 0.25  # a solid cell is a disc of this many cells around its centre
+GRAZE_TOLERANCE_M = 0.02  # overlapping already: a candidate may come this much closer (gliding along a trunk)
 
 
 def solid_cells(mean_intensity: np.ndarray, threshold: float) -> np.ndarray:
@@ -50,10 +52,15 @@ class AdmissibleFilter:
         self.cell_size_m = cell_size_m
         self.offsets = footprint_offsets(self.config)
 
-    def clearance(self, solid_xy: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray, float]:
+    def clearance(self, solid_xy: np.ndarray, candidates: np.ndarray,
+                  solid: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """((K,) smallest footprint clearance (m) along each candidate's stopping arc, clearance now).
 
-        ``solid_xy`` (S, 2): body-frame centres (m) of the solid cells, each taken as a disc of half a cell. Exact
+        With the (n, n) ``solid`` grid, an arc on which a footprint circle's centre enters a solid cell it did not
+        start in gets clearance -inf: disc distances alone would let a circle cross a thick block of solid cells
+        (the distance to the nearest cell centre does not grow with depth).
+
+        ``solid_xy`` (S, 2): body-frame centres (m) of the solid cells, each taken as a disc of a quarter cell. Exact
         point distances rather than a distance transform, so clearance keeps falling as the footprint moves into
         a solid it already overlaps (a distance transform reads 0 everywhere inside)."""
         cfg, win = self.config, self.window
@@ -65,11 +72,20 @@ class AdmissibleFilter:
         ox = self.offsets[None, None, :]
         centres = np.stack([xy[..., 0:1] + ox * np.cos(yaw)[..., None],
                             xy[..., 1:2] + ox * np.sin(yaw)[..., None]], axis=-1)     # (K, T, C, 2)
-        reach = 0.5 * self.cell_size_m + cfg.footprint_radius_m
+        # A solid cell counts as a disc of a quarter cell around its centre: its returns lie on the object's
+        # surface somewhere in the cell, so the centre is within half a cell of them either way; a full half-cell
+        # disc on top of the footprint's margin made a 1.1 m gap between two trunks impassable.
+        reach = SOLID_CELL_RADIUS * self.cell_size_m + cfg.footprint_radius_m
         gap = np.sqrt(((centres[..., None, :] - solid_xy) ** 2).sum(-1)).min(-1) - reach   # (K, T, C)
         here = np.stack([self.offsets, np.zeros_like(self.offsets)], axis=-1)
         now = float(np.sqrt(((here[:, None, :] - solid_xy) ** 2).sum(-1)).min()) - reach
-        return gap.min(axis=(1, 2)), now
+        along = gap.min(axis=(1, 2))
+        if solid is not None:
+            grid = np.asarray(solid, dtype=np.float64)
+            inside_now = lookup(grid, here, self.cell_size_m, outside=0.0) > 0          # (C,)
+            enters = (lookup(grid, centres, self.cell_size_m, outside=0.0) > 0) & ~inside_now
+            along = np.where(enters.any(axis=(1, 2)), -np.inf, along)
+        return along, now
 
     def mask(self, obs, candidates: np.ndarray) -> np.ndarray:
         c = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
@@ -87,7 +103,7 @@ class AdmissibleFilter:
         solid_xy = solid_xy[np.hypot(solid_xy[:, 0], solid_xy[:, 1]) <= reach + 1.0]   # 1 m of slack
         if len(solid_xy) == 0:
             return keep
-        along, now = self.clearance(solid_xy, c)
-        keep = along >= min(0.0, now) - 1e-9
+        along, now = self.clearance(solid_xy, c, solid)
+        keep = along >= (0.0 if now >= 0.0 else now - GRAZE_TOLERANCE_M) - 1e-9
         keep |= np.all(np.abs(c) < 1e-9, axis=1)       # standing still is always allowed
         return keep

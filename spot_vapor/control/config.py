@@ -109,7 +109,7 @@ class AdmissibleConfig:
     solid_intensity: float = 0.75        # times context.intensity_max; the top of eq. 11's vegetation band
     footprint_circles: int = 3           # circles along the body x axis ...
     footprint_half_length_m: float = 0.35  # ... centres from -this to +this ...
-    footprint_radius_m: float = 0.3      # ... each this big: Spot's 1.1 x 0.5 m body plus 5 cm
+    footprint_radius_m: float = 0.28     # ... each this big: Spot's 1.1 x 0.5 m body plus 3 cm
 
     def validate(self):
         problems = []
