@@ -130,3 +130,35 @@ def test_resume_with_other_trials_or_seed_is_refused(tmp_path, capsys):
     assert main(["eval", "--methods", "goal", "--worlds", "open", "--trials", "2", "--seed", "5",
                  "--out", str(out), "--resume"]) == 2
     assert "worlds" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_a_signal_ends_an_evaluation_like_ctrl_c_keeping_finished_trials(tmp_path, signame):
+    """`kill` (SIGTERM) or an inherited-ignored SIGINT must still stop `spot-vapor eval` cleanly: finished trials
+    kept, tables written, exit status 130, and nothing recorded for the trial that was cut short."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "eval"
+    cmd = [sys.executable, "-m", "spot_vapor", "eval", "--methods", "goal", "--worlds", "open", "--trials", "20",
+           "--workers", "1", "--out", str(out)]
+    # preexec: start with SIGINT ignored, as a background job of a non-interactive shell does
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    results = out / "trials.jsonl"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        if results.exists() and len(results.read_text().splitlines()) >= 2:   # header + one finished trial
+            break
+        time.sleep(0.5)
+    proc.send_signal(getattr(signal, signame))
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-2000:]
+    assert "interrupted" in err
+    records = [json.loads(line) for line in results.read_text().splitlines()[1:]]
+    assert 1 <= len(records) < 20 and all(r["outcome"] != "error" for r in records)
+    assert (out / "table.md").is_file() and (out / "trials.json").is_file()

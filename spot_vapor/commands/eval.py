@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import os
 import sys
 import time
@@ -83,11 +84,15 @@ def main(args) -> int:
     results = ResultsFile(results_path, header)
     started = time.monotonic()
     interrupted = False
+    previous_handlers = _interrupt_on_signals()
     try:
         run_trials(todo, config, results, args.workers)
     except KeyboardInterrupt:
         interrupted = True
         print("interrupted: finished trials are kept; rerun with --resume to complete", file=sys.stderr)
+    finally:
+        for signum, handler in previous_handlers.items():
+            signal.signal(signum, handler)
     elapsed = time.monotonic() - started
 
     records = ResultsFile.read(results_path)
@@ -101,6 +106,19 @@ def main(args) -> int:
     print(report.table_markdown(summary))
     print(f"{len(records)}/{len(specs)} trials in {out} ({elapsed:.0f} s this run)", file=sys.stderr)
     return 130 if interrupted else 0
+
+
+def _interrupt_on_signals() -> dict:
+    """SIGINT and SIGTERM both end the evaluation the Ctrl-C way (finished trials kept, tables written). SIGINT is
+    set explicitly: a job started in the background by a non-interactive shell inherits it ignored, and then
+    neither Ctrl-C nor `kill -INT` would reach Python. Returns the previous handlers."""
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        previous[signum] = signal.signal(signum, interrupt)
+    return previous
 
 
 def _world_names(world_paths) -> dict:

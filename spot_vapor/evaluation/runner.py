@@ -12,6 +12,7 @@ import json
 import math
 import multiprocessing as mp
 import os
+import signal
 import sys
 import time
 import traceback
@@ -78,6 +79,10 @@ def error_record(spec: TrialSpec, message: str) -> dict:
 
 
 def _child(spec: TrialSpec, config, conn) -> None:
+    # Interrupts are the parent's business: it stops the evaluation and kills the children. A child that caught a
+    # terminal's Ctrl-C itself would record its trial as an error, and a resume would then skip that trial.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         record = run_one(spec, config)
     except BaseException as exc:  # noqa: BLE001 — everything a trial can raise becomes its recorded failure
