@@ -13,9 +13,13 @@ candidate for one command period (``control.window.dt_s``) and then for the time
 (|v| / linear_accel, |wz| / angular_accel), traced at constant velocity (an over-estimate of the braking path,
 so the test errs on the safe side). The footprint is ``footprint_circles`` circles of ``footprint_radius_m`` along
 the body's x axis (default three: centres -0.35, 0, +0.35 m, radius 0.28 m, covering Spot's 1.1 m x 0.5 m body
-and a 3 cm margin); a solid cell is a disc of a quarter cell around its centre. When the footprint already overlaps a solid cell (noise, or a trunk seen late), a candidate is
-admissible when it does not get closer than the robot already is, so it can always back away. Zero velocity is
-always admissible. The scorer then picks among what is left (eq. 12 argmax over V_r ∩ V_a).
+and a 3 cm margin); a solid cell is a disc of a quarter cell around its centre, and no footprint circle's centre
+may enter a solid cell. When the footprint already overlaps a solid (noise, or a trunk seen late), a candidate is
+admissible when it comes no more than GRAZE_TOLERANCE_M closer, so the robot can always back away or glide along.
+Zero velocity is always admissible. The scorer then picks among what is left (eq. 12 argmax over V_r ∩ V_a).
+
+What it cannot see: a low log closer than ~1.7 m is below the VLP-16's lowest ring, and at grazing incidence its
+returns are often dimmer than the threshold; those stay the critic's job (scenario 4).
 """
 
 from __future__ import annotations
