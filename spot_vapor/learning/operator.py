@@ -38,10 +38,6 @@ from spot_vapor.sim.world import footprint_distance_window
 LOOKAHEAD_BEARINGS = 32
 
 
-def _wrap(angle):
-    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
-
-
 class CostGrid:
     """Per-cell traversal cost of a world (rows = y, columns = x, like an image), and its grid graph."""
 
