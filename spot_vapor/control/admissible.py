@@ -28,6 +28,7 @@ import numpy as np
 
 from spot_vapor.control.arcs import lookup, rollout
 from spot_vapor.control.config import ControlConfig
+from spot_vapor.perception.costmaps import cell_centers
 
 TRACE_RATE_HZ = 20.0     # footprint checks per second along an arc (0.035 m apart at 0.7 m/s)
 SOLID_CELL_RADIUS = 0.25  # a solid cell is a disc of this many cells around its centre
@@ -56,6 +57,13 @@ class AdmissibleFilter:
         self.cell_size_m = cell_size_m
         self.offsets = footprint_offsets(self.config)
 
+    def stopping_horizon(self, candidates: np.ndarray) -> float:
+        """Seconds every candidate is traced for: one command period, then the braking time of the fastest."""
+        win = self.window
+        speed = np.hypot(candidates[:, 0], candidates[:, 1])
+        return win.dt_s + max(float(np.max(speed, initial=0.0)) / win.linear_accel,
+                              float(np.max(np.abs(candidates[:, 2]), initial=0.0)) / win.angular_accel)
+
     def clearance(self, solid_xy: np.ndarray, candidates: np.ndarray,
                   solid: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """((K,) smallest footprint clearance (m) along each candidate's stopping arc, clearance now).
@@ -67,12 +75,9 @@ class AdmissibleFilter:
         ``solid_xy`` (S, 2): body-frame centres (m) of the solid cells, each taken as a disc of a quarter cell. Exact
         point distances rather than a distance transform, so clearance keeps falling as the footprint moves into
         a solid it already overlaps (a distance transform reads 0 everywhere inside)."""
-        cfg, win = self.config, self.window
+        cfg = self.config
         c = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
-        speed = np.hypot(c[:, 0], c[:, 1])
-        horizon = win.dt_s + max(float(np.max(speed, initial=0.0)) / win.linear_accel,
-                                 float(np.max(np.abs(c[:, 2]), initial=0.0)) / win.angular_accel)
-        xy, yaw = rollout(c, horizon, TRACE_RATE_HZ)                                   # (K, T, 2), (K, T)
+        xy, yaw = rollout(c, self.stopping_horizon(c), TRACE_RATE_HZ)                                   # (K, T, 2), (K, T)
         ox = self.offsets[None, None, :]
         centres = np.stack([xy[..., 0:1] + ox * np.cos(yaw)[..., None],
                             xy[..., 1:2] + ox * np.sin(yaw)[..., None]], axis=-1)     # (K, T, C, 2)
@@ -98,13 +103,13 @@ class AdmissibleFilter:
             return keep
         solid = solid_cells(obs.mean_intensity, self.config.solid_intensity * self.intensity_max)
         rows, cols = np.nonzero(solid)
-        n, beta = solid.shape[0], self.cell_size_m
-        solid_xy = np.stack([(rows - n // 2 + 0.5) * beta, (cols - n // 2 + 0.5) * beta], axis=1)
-        # Only solids the footprint could reach this tick matter: the fastest arc's stopping path plus the body.
-        speed = float(np.abs(c[:, :2]).max() + 1e-9)
-        reach = (speed * (self.window.dt_s + speed / self.window.linear_accel) + self.offsets.max()
-                 + self.config.footprint_radius_m + beta)
-        solid_xy = solid_xy[np.hypot(solid_xy[:, 0], solid_xy[:, 1]) <= reach + 1.0]   # 1 m of slack
+        xs, ys = cell_centers(solid.shape[0], self.cell_size_m)
+        solid_xy = np.stack([xs[rows], ys[cols]], axis=1)
+        # Only solids the footprint could reach this tick matter: the fastest arc's traced path plus the body,
+        # with 1 m of slack.
+        travel = float(np.hypot(c[:, 0], c[:, 1]).max()) * self.stopping_horizon(c)
+        reach = travel + self.offsets.max() + self.config.footprint_radius_m + self.cell_size_m
+        solid_xy = solid_xy[np.hypot(solid_xy[:, 0], solid_xy[:, 1]) <= reach + 1.0]
         if len(solid_xy) == 0:
             return keep
         along, now = self.clearance(solid_xy, c, solid)
