@@ -6,7 +6,7 @@ sim_config, world_seed)`` -> a Wanderer seeded from the same number, so one seed
 Run i is written to ``OUT/run-<i:04d>.vlog``. A run is complete when its log has a footer; rerunning the command
 skips complete runs and redoes incomplete ones from the start (deterministic, so the redo reproduces what was lost).
 
-Per tick (``command_rate_hz``, default 10 Hz): read state and the latest scan, ask the wanderer for a command, send it
+Per tick (``command_rate_hz``, default 10 Hz): read state and the latest scan, ask the driver (wanderer or operator) for a command, send it
 with ``command_duration_s`` (0.5 s, Spot's expiring command), append (state, command, perception maps of the scan)
 to the log, let ``1 / command_rate_hz`` of sim time pass. The maps are computed by perception's compute_cost_maps,
 once per new scan.
@@ -81,7 +81,7 @@ def collect_run(index: int, seed: int, minutes: float, config: Config, out_dir: 
     cc = config.learning.collect
     world = generate_world(ws)
     wall0 = time.monotonic()
-    rng = np.random.default_rng([ws, 0x3A7D])     # the wanderer's own stream, derived from the world seed
+    rng = np.random.default_rng([ws, 0x3A7D])     # the driver's own stream, derived from the world seed
     dt = 1.0 / cc.command_rate_hz
     n_ticks = int(round(minutes * 60.0 * cc.command_rate_hz))
     writer = None
@@ -92,9 +92,9 @@ def collect_run(index: int, seed: int, minutes: float, config: Config, out_dir: 
             from spot_vapor.learning.operator import Operator
             from spot_vapor.sim.world import expand_world
 
-            wanderer = Operator(cc.operator, config.control.limits, world, expand_world(world), rng, dt)
+            driver = Operator(cc.operator, config.control.limits, world, expand_world(world), rng, dt)
         else:
-            wanderer = Wanderer(cc.wander, config.control.limits, (b.xmin, b.ymin, b.xmax, b.ymax), rng, dt,
+            driver = Wanderer(cc.wander, config.control.limits, (b.xmin, b.ymin, b.xmax, b.ymax), rng, dt,
                                 route=((world.start.x, world.start.y), (world.goal.x, world.goal.y)))
         maps, maps_scan_time = None, math.nan
         collisions, last_contact = 0, None
@@ -115,7 +115,7 @@ def collect_run(index: int, seed: int, minutes: float, config: Config, out_dir: 
                               "command_duration_s": cc.command_duration_s})
                 if scan is not None and scan.time_s != maps_scan_time:
                     maps, maps_scan_time = compute_cost_maps(scan.points, config.perception), scan.time_s
-                command = wanderer.command(state)
+                command = driver.command(state)
                 backend.send_velocity(*command, cc.command_duration_s)
                 if state.solid_contact is not None and last_contact is None:
                     collisions += 1
@@ -140,10 +140,10 @@ def collect_run(index: int, seed: int, minutes: float, config: Config, out_dir: 
             raise
     wall_s = time.monotonic() - wall0
     writer.close({"reason": "complete", "sim_s": sim_s, "wall_s": wall_s, "collisions": collisions,
-                  "recoveries": wanderer.recoveries, "mode_time_s": wanderer.mode_time_s})
+                  "recoveries": driver.recoveries, "mode_time_s": driver.mode_time_s})
     return RunSummary(index=index, path=str(path), world=world.name, world_seed=ws, skipped=False,
                       ticks=writer.ticks, sim_s=sim_s, wall_s=wall_s, bytes=writer.bytes_written,
-                      collisions=collisions, recoveries=wanderer.recoveries)
+                      collisions=collisions, recoveries=driver.recoveries)
 
 
 def _skipped_summary(index: int, seed: int, path: Path) -> RunSummary:
