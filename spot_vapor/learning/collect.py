@@ -7,8 +7,8 @@ Run i is written to ``OUT/run-<i:04d>.vlog``. A run is complete when its log has
 skips complete runs and redoes incomplete ones from the start (deterministic, so the redo reproduces what was lost).
 
 Per tick (``command_rate_hz``, default 10 Hz): read state and the latest scan, ask the driver (wanderer or
-operator) for a command, send it with ``command_duration_s`` (0.5 s, Spot's expiring command), append (state, command, perception maps of the scan)
-to the log, let ``1 / command_rate_hz`` of sim time pass. The maps are computed by perception's compute_cost_maps,
+operator) for a command, send it with ``command_duration_s`` (0.5 s, Spot's expiring command), append (state,
+command, perception maps of the scan) to the log, let ``1 / command_rate_hz`` of sim time pass. The maps are computed by perception's compute_cost_maps,
 once per new scan.
 """
 
