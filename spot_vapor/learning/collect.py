@@ -8,8 +8,8 @@ skips complete runs and redoes incomplete ones from the start (deterministic, so
 
 Per tick (``command_rate_hz``, default 10 Hz): read state and the latest scan, ask the driver (wanderer or
 operator) for a command, send it with ``command_duration_s`` (0.5 s, Spot's expiring command), append (state,
-command, perception maps of the scan) to the log, let ``1 / command_rate_hz`` of sim time pass. The maps are computed by perception's compute_cost_maps,
-once per new scan.
+command, perception maps of the scan) to the log, let ``1 / command_rate_hz`` of sim time pass. The maps are
+computed by perception's compute_cost_maps, once per new scan.
 """
 
 from __future__ import annotations
