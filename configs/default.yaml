@@ -23,6 +23,15 @@ perception:                     # docs/perception.md
   ground_z_m: -0.50             # body-frame z of the ground (minus standing height)
   stability_window: 20          # S_p window, ticks
   stability_model_path: ""      # "" = shipped spot_vapor/data/stability_pca.json
+  memory:                       # terrain memory, odom frame (perception/memory.py, docs/perception.md)
+    enabled: true
+    margin_m: 8.0               # covers the start-goal box grown by this
+    low_min_m: 0.03             # bright returns this high above the ground ...
+    low_max_m: 0.35             # ... up to this are remembered as solid (fallen branches)
+    solid_intensity: 0.72       # x i_m: a bright return; also the elevated mean of a trunk cell
+    min_solid_hits: 2
+    dense_intensity: 0.42       # x i_m: elevated mean of bushes and vines (grass ~0.25)
+    shadow_m: 1.0               # unseen cells this far behind a dense return count as dense
 control:                        # docs/control.md
   rate_hz: 10                   # control loop, Hz (10..20)
   command_duration_s: 0.5       # each velocity command expires after this (robot stops if we die)
@@ -57,6 +66,16 @@ control:                        # docs/control.md
     footprint_circles: 3        # circles along body x, centres -0.35..+0.35 m, radius 0.28 m
     footprint_half_length_m: 0.35
     footprint_radius_m: 0.28
+  route:                        # sub-goals from a grid search over the terrain memory (control/route.py)
+    enabled: true
+    lookahead_m: 4.0            # the sub-goal: the farthest point in sight up to this far along the route ...
+    min_lookahead_m: 1.0        # ... and at least this far
+    replan_period_s: 1.0
+    dense_cost: 10.0            # extra cost per metre through bushes and vines
+    dense_grow_m: 0.5
+    blocked_cost: 60.0          # cost per metre near a solid
+    clearance_m: 0.45
+    hysteresis: 0.2             # the last route is this much cheaper at the next replan
   safety:
     max_state_age_s: 0.5
     max_scan_age_s: 0.5

@@ -102,6 +102,8 @@ class AdmissibleFilter:
         if not self.config.enabled or len(c) == 0:
             return keep
         solid = solid_cells(obs.mean_intensity, self.config.solid_intensity * self.intensity_max)
+        if obs.remembered_solid is not None:   # what the scan no longer shows (a branch under the lowest ring)
+            solid = solid | obs.remembered_solid
         rows, cols = np.nonzero(solid)
         xs, ys = cell_centers(solid.shape[0], self.cell_size_m)
         solid_xy = np.stack([xs[rows], ys[cols]], axis=1)

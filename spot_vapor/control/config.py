@@ -125,6 +125,32 @@ class AdmissibleConfig:
 
 
 @dataclass
+class RouteConfig:
+    """The route planner (control/route.py): a sub-goal from a grid search over the terrain memory."""
+
+    enabled: bool = True
+    lookahead_m: float = 4.0         # the sub-goal lies at most this far along the route (inside the 10 m maps) ...
+    min_lookahead_m: float = 1.0     # ... and at least this far, in sight or not
+    replan_period_s: float = 1.0
+    dense_cost: float = 10.0         # extra cost per metre through remembered bushes and vines
+    dense_grow_m: float = 0.5        # dense cells are grown by this before costing
+    blocked_cost: float = 60.0       # cost per metre within clearance_m of a remembered solid
+    clearance_m: float = 0.45        # Spot's half width (0.25 m) plus a margin, from solid cell centres
+    hysteresis: float = 0.2          # the last route's cells cost this fraction less at the next replan
+
+    def validate(self):
+        problems = [(k, "must be > 0") for k in ("lookahead_m", "min_lookahead_m", "replan_period_s", "blocked_cost")
+                    if getattr(self, k) <= 0]
+        problems += [(k, "must be >= 0") for k in ("dense_cost", "dense_grow_m", "clearance_m")
+                     if getattr(self, k) < 0]
+        if self.min_lookahead_m > self.lookahead_m:
+            problems.append(("min_lookahead_m", "must be <= lookahead_m"))
+        if not 0.0 <= self.hysteresis < 1.0:
+            problems.append(("hysteresis", "must be within [0, 1)"))
+        return problems
+
+
+@dataclass
 class SafetyConfig:
     max_state_age_s: float = 0.5     # older state -> zero velocity
     max_scan_age_s: float = 0.5      # older scan (or none yet) -> zero velocity
@@ -174,6 +200,7 @@ class ControlConfig:
     window: WindowConfig = field(default_factory=WindowConfig)
     context: ContextConfig = field(default_factory=ContextConfig)
     admissible: AdmissibleConfig = field(default_factory=AdmissibleConfig)
+    route: RouteConfig = field(default_factory=RouteConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     dwa: DwaConfig = field(default_factory=DwaConfig)
 

@@ -3,8 +3,12 @@
 One tick (``control.rate_hz``, paced only with ``backend.now()`` / ``backend.sleep()`` so the same loop runs in
 real time on Spot and faster than real time in the simulator):
 
-    read state + latest scan -> end checks -> safety input checks -> perceive -> context switch (eq. 11)
-    -> plan V_s ∩ V_r -> score all candidates in one batch -> argmax (eq. 12) -> safety -> send_velocity(duration)
+    read state + latest scan -> end checks -> safety input checks -> route sub-goal -> perceive (maps, terrain
+    memory) -> context switch (eq. 11) -> plan V_s ∩ V_r ∩ V_a -> score all candidates in one batch -> argmax
+    (eq. 12) -> safety -> send_velocity(duration)
+
+The route planner (route.py) turns the goal into a sub-goal a few metres along a grid route over the terrain
+memory; the goal map is drawn to it for every method. The end checks use the goal itself.
 
 A Policy scorer (has ``act``) replaces plan/score/argmax by its action clipped to V_s (see scorers/base.py).
 
@@ -36,6 +40,7 @@ import numpy as np
 from spot_vapor.config import to_dict
 from spot_vapor.control.context import ContextSwitch
 from spot_vapor.control.outcome import EntrapmentDetector, path_length
+from spot_vapor.control.route import RoutePlanner
 from spot_vapor.control.safety import Safety, StopSignals, observation_is_finite
 from spot_vapor.control.scorers.base import best_index, is_policy
 from spot_vapor.control.telemetry import RunLog, jsonable
@@ -169,6 +174,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
     perception = perception or default_perception(config)
     planner = Planner(ctl, config.perception.cell_size_m)
     context = ContextSwitch(ctl.context, config.perception.cell_size_m)
+    route = RoutePlanner(ctl.route)
     safety = Safety(ctl)
     entrapment = EntrapmentDetector(window_s=ctl.entrapment_window_s)
     policy = is_policy(scorer)
@@ -261,12 +267,16 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                     break
 
                 problem = safety.input_problem(state, scan, now)
-                ms = {"perception": None, "plan": None, "score": None}
+                ms = {"route": None, "perception": None, "plan": None, "score": None}
+                subgoal = None
                 decision, best_score, n_candidates, mode = None, None, 0, "stopped"
                 chosen = np.zeros(3)
                 if problem is None or problem not in ("nonfinite_state", "no_state"):
                     t0 = time.perf_counter()
-                    obs = perception.observe(state, scan)
+                    subgoal = route.subgoal(perception.memory, state.x, state.y, goal_odom, now)
+                    ms["route"] = (time.perf_counter() - t0) * 1e3
+                    t0 = time.perf_counter()
+                    obs = perception.observe(state, scan, goal_xy=subgoal)
                     ms["perception"] = (time.perf_counter() - t0) * 1e3
                     if problem is None and not observation_is_finite(obs):
                         problem = "nonfinite_observation"
@@ -325,6 +335,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                     "stability_norm": decision.stability_norm if decision else None,
                     "intensity_fraction": decision.intensity_fraction if decision else None,
                     "score": best_score, "candidates": n_candidates, "safety": reason,
+                    "subgoal": list(to_frame((subgoal[0], subgoal[1], 0.0))[:2]) if subgoal is not None else None,
                     "ms": {**ms, "tick": tick_ms[-1]},
                 })
                 next_t += period

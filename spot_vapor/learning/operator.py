@@ -28,10 +28,8 @@ import math
 from collections import deque
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
-
 from spot_vapor.control.config import VelocityLimits
+from spot_vapor.control.route import cost_to_go, grid_graph
 from spot_vapor.learning.config import OperatorConfig
 from spot_vapor.sim.world import footprint_distance_window
 
@@ -66,24 +64,7 @@ class CostGrid:
                 if p.type == "vine":
                     self.vine[j0:j1, i0:i1] |= inside
         self.cost = cost
-        self.graph = self._graph(cost)
-
-    def _graph(self, cost):
-        """8-connected grid graph; an edge costs its length times the mean cost of its two cells."""
-        ny, nx = cost.shape
-        idx = np.arange(ny * nx).reshape(ny, nx)
-        rows, cols, weights = [], [], []
-        for dj, di in ((0, 1), (1, 0), (1, 1), (1, -1)):
-            a_cols = slice(0, nx - di) if di >= 0 else slice(-di, nx)
-            b_cols = slice(di, nx) if di >= 0 else slice(0, nx + di)
-            a, b = idx[0:ny - dj, a_cols].ravel(), idx[dj:ny, b_cols].ravel()
-            w = 0.5 * (cost.ravel()[a] + cost.ravel()[b]) * self.cell * math.hypot(dj, di)
-            rows += [a, b]
-            cols += [b, a]
-            weights += [w, w]
-        n = ny * nx
-        return coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(n, n)).tocsr()
+        self.graph = grid_graph(cost, cell)
 
     def index(self, x, y):
         """(row, col) of world points, clipped to the grid."""
@@ -94,7 +75,7 @@ class CostGrid:
     def cost_to_go(self, x: float, y: float) -> np.ndarray:
         """(ny, nx) cost of the cheapest path from every cell to (x, y)."""
         j, i = self.index(x, y)
-        return dijkstra(self.graph, directed=False, indices=int(j * self.nx + i)).reshape(self.ny, self.nx)
+        return cost_to_go(self.graph, (self.ny, self.nx), int(j), int(i))
 
 
 class Operator:

@@ -32,6 +32,35 @@ class RobotBoxConfig:
 
 
 @dataclass
+class MemoryConfig:
+    """The terrain memory (perception/memory.py): remembered solids and dense vegetation, odom frame."""
+
+    enabled: bool = True
+    margin_m: float = 8.0            # the memory covers the start-goal box grown by this on every side
+    low_min_m: float = 0.03          # bright returns between these heights above the ground mark a solid ...
+    low_max_m: float = 0.35          # ... (a fallen branch); higher returns feed the elevated mean intensity
+    solid_intensity: float = 0.72    # x i_m: bright return (low) or solid cell mean (elevated); see memory.py
+    min_solid_hits: int = 2          # bright low returns (over the run) that make a cell solid
+    dense_intensity: float = 0.42    # x i_m: elevated mean at or above this is a bush or vine (grass ~0.25)
+    shadow_m: float = 1.0            # unseen cells this far behind a dense return count as dense too
+
+    def validate(self):
+        problems = [(k, "must be > 0") for k in ("margin_m", "low_max_m") if getattr(self, k) <= 0]
+        if self.shadow_m < 0:
+            problems.append(("shadow_m", "must be >= 0"))
+        if not 0.0 <= self.low_min_m < self.low_max_m:
+            problems.append(("low_min_m", "must be within 0..low_max_m"))
+        for k in ("solid_intensity", "dense_intensity"):
+            if not 0.0 < getattr(self, k) <= 1.0:
+                problems.append((k, "must be within (0, 1]"))
+        if self.dense_intensity >= self.solid_intensity:
+            problems.append(("dense_intensity", "must be < solid_intensity"))
+        if self.min_solid_hits < 1:
+            problems.append(("min_solid_hits", "must be >= 1"))
+        return problems
+
+
+@dataclass
 class PerceptionConfig:
     map_size: int = 40            # n: maps are n x n cells, robot at (n/2, n/2)
     cell_size_m: float = 0.25     # beta
@@ -52,6 +81,7 @@ class PerceptionConfig:
     stability_min_samples: int = 3
     # JSON file of the fitted StandardScaler + PCA(2); empty = the shipped spot_vapor/data/stability_pca.json.
     stability_model_path: str = ""
+    memory: MemoryConfig = field(default_factory=MemoryConfig)
 
     def validate(self):
         problems = []

@@ -12,6 +12,7 @@ import numpy as np
 from spot_vapor.driver.types import RobotState, Scan
 from spot_vapor.perception.config import PerceptionConfig
 from spot_vapor.perception.costmaps import compute_cost_maps, goal_map, world_to_body
+from spot_vapor.perception.memory import TerrainMemory
 from spot_vapor.perception.stability import StabilityModel, StabilityTracker, load_stability_model
 
 MAP_CHANNELS = ("intensity", "height", "goal")
@@ -30,6 +31,8 @@ class Observation:
         time_s: backend time of the state (s).
         intensity_valid: False when the scan had points without intensity (the intensity maps are degraded).
         scan_time_s: backend time of the scan the maps came from (s); NaN when there was no scan.
+        remembered_solid: (n, n) bool, solid cells of the terrain memory in this grid (perception/memory.py),
+            None without a memory (offline datasets, memory disabled).
     """
 
     maps: np.ndarray
@@ -40,6 +43,7 @@ class Observation:
     time_s: float
     intensity_valid: bool
     scan_time_s: float = float("nan")
+    remembered_solid: np.ndarray | None = None
 
     @property
     def goal_distance_m(self) -> float:
@@ -50,7 +54,8 @@ class Perception:
     """Turns (RobotState, Scan) into Observations for one run towards one goal.
 
     The stability model is fitted offline and only loaded here (never refitted). ``reset`` starts a run: it sets
-    the goal (odom/world frame) and d_tot = |goal - start| (eq. 6) and clears the stability window.
+    the goal (odom/world frame) and d_tot = |goal - start| (eq. 6), clears the stability window and the terrain
+    memory (``memory``, None when ``config.memory.enabled`` is false).
     """
 
     def __init__(self, config: PerceptionConfig | None = None, stability_model: StabilityModel | None = None):
@@ -63,24 +68,36 @@ class Perception:
         self.goal_world = np.zeros(2)
         self.d_tot = 1.0
         self._has_goal = False
+        m = self.config.memory
+        self.memory = TerrainMemory(m, self.config.robot_box, self.config.ground_z_m, self.config.cell_size_m) \
+            if m.enabled else None
 
     def reset(self, goal_world_xy, start_xy) -> None:
         self.goal_world = np.asarray(goal_world_xy, dtype=np.float64).reshape(2)
         start = np.asarray(start_xy, dtype=np.float64).reshape(2)
         self.d_tot = float(np.hypot(*(self.goal_world - start)))
         self.tracker.reset()
+        if self.memory is not None:
+            self.memory.reset(start, self.goal_world)
         self._has_goal = True
 
-    def observe(self, state: RobotState, scan: Scan | None) -> Observation:
-        """One tick: push the state into the stability window, build the maps. ``scan`` None gives empty scan maps
-        (the safety layer decides what stale or missing data means; perception only reports it via scan_time_s)."""
+    def observe(self, state: RobotState, scan: Scan | None, goal_xy=None) -> Observation:
+        """One tick: push the state into the stability window, add the scan to the memory, build the maps. ``scan``
+        None gives empty scan maps (the safety layer decides what stale or missing data means; perception only
+        reports it via scan_time_s). ``goal_xy`` (odom) replaces the run's goal in the goal map for this tick (the
+        route planner's sub-goal); d_tot stays the run's, so the map keeps its scale."""
         if not self._has_goal:
             raise RuntimeError("Perception.observe called before reset(goal_world_xy, start_xy)")
         cfg = self.config
         self.tracker.push(state)
         points = scan.points if scan is not None else np.empty((0, 4), dtype=np.float32)
         scan_maps = compute_cost_maps(points, cfg)
-        goal_body = world_to_body(self.goal_world, state.x, state.y, state.yaw)
+        remembered = None
+        if self.memory is not None:
+            self.memory.update(state, scan)
+            remembered = self.memory.solid_in_body(state.x, state.y, state.yaw, cfg.map_size, cfg.cell_size_m)
+        goal = self.goal_world if goal_xy is None else np.asarray(goal_xy, dtype=np.float64).reshape(2)
+        goal_body = world_to_body(goal, state.x, state.y, state.yaw)
         maps = np.stack([scan_maps.intensity, scan_maps.height,
                          goal_map(goal_body, self.d_tot, cfg.map_size, cfg.cell_size_m, cfg.goal_weight)])
         return Observation(
@@ -92,4 +109,5 @@ class Perception:
             time_s=float(state.time_s),
             intensity_valid=scan_maps.intensity_valid,
             scan_time_s=float(scan.time_s) if scan is not None else float("nan"),
+            remembered_solid=remembered,
         )
