@@ -76,6 +76,13 @@ control:                        # docs/control.md
     blocked_cost: 60.0          # cost per metre near a solid
     clearance_m: 0.45
     hysteresis: 0.2             # the last route is this much cheaper at the next replan
+  recovery:                     # when stuck: mark the spot, back away (control/recovery.py)
+    enabled: true
+    stuck_window_s: 3.0         # moved < stuck_fraction of the commanded motion over this long
+    stuck_fraction: 0.25
+    backup_speed_m_s: 0.3
+    backup_s: 1.5
+    mark_depth_m: 0.6           # strip ahead of the body remembered as dense
   safety:
     max_state_age_s: 0.5
     max_scan_age_s: 0.5

@@ -284,17 +284,20 @@ class KinematicBackend:
     """Test double: a point robot that follows the last command exactly until it expires; time passes on sleep.
 
     Knobs: ``scan_lag_s`` (scan timestamps lag behind), ``nan_after`` (state turns NaN after t), ``fail_after``
-    (read_state raises BackendError after t), ``stall`` (measured speed stays 0: entrapment), ``solid_at_x``.
+    (read_state raises BackendError after t), ``stall`` (measured speed stays 0: entrapment), ``solid_at_x``,
+    ``soft_wall_at_x`` (the body cannot pass x, yet reports the commanded speeds: pressed into a bush, trotting).
     """
 
     name = "kinematic-double"
 
-    def __init__(self, scan_lag_s=0.0, nan_after=None, fail_after=None, stall=False, solid_at_x=None, on_tick=None):
+    def __init__(self, scan_lag_s=0.0, nan_after=None, fail_after=None, stall=False, solid_at_x=None, on_tick=None,
+                 soft_wall_at_x=None):
         self.t, self.x, self.y, self.yaw = 0.0, 0.0, 0.0, 0.0
         self.cmd, self.expiry = np.zeros(3), 0.0
         self.sent, self.stops = [], 0
         self.scan_lag_s, self.nan_after, self.fail_after = scan_lag_s, nan_after, fail_after
         self.stall, self.solid_at_x, self.on_tick = stall, solid_at_x, on_tick
+        self.soft_wall_at_x = soft_wall_at_x
 
     def stand(self):
         pass
@@ -329,6 +332,8 @@ class KinematicBackend:
             self.y += (s * v[0] + c * v[1]) * d / steps
             self.yaw += v[2] * d / steps
             self.t += d / steps
+            if self.soft_wall_at_x is not None:
+                self.x = min(self.x, self.soft_wall_at_x)
         if self.on_tick:
             self.on_tick(self)
 
@@ -444,6 +449,25 @@ def test_loop_collision_and_entrapment_outcomes():
     res = run_trial(KinematicBackend(stall=True), (5.0, 0.0), make_scorer("goal", config()), config(),
                     handle_signals=False)
     assert res.outcome == "entrapped" and res.time_s < 4.0
+
+
+def test_a_robot_pressed_into_vegetation_backs_away_and_marks_the_spot():
+    """Trotting against a bush: speeds look normal, the body goes nowhere. The loop's recovery backs away."""
+    from spot_vapor.perception.observation import Perception
+
+    be, perception = KinematicBackend(soft_wall_at_x=1.0), Perception(config().perception)
+    res = run_trial(be, (5.0, 0.0), make_scorer("goal", config()), config(), handle_signals=False,
+                    time_limit_s=12.0, perception=perception)
+    assert res.outcome == "timeout" and res.recoveries >= 1
+    memory = perception.memory
+    (j, i, _), (fj, fi, _) = memory.frame.index(1.8, 0.0), memory.frame.index(3.0, 0.0)
+    assert memory.dense[j, i] and not memory.dense[fj, fi], "the strip just ahead of the body is remembered"
+    sent = np.array([s[1:] for s in be.sent])
+    backing = sent[np.array(res.modes) == "recovery"]
+    assert len(backing) >= 10 and np.all(backing[:, 0] < 0) and np.all(backing[:, 2] == 0)
+    off = run_trial(KinematicBackend(soft_wall_at_x=1.0), (5.0, 0.0), make_scorer("goal", config()),
+                    config(recovery={"enabled": False}), handle_signals=False, time_limit_s=12.0)
+    assert off.recoveries == 0 and "recovery" not in off.modes
 
 
 def test_loop_policy_action_is_clipped_to_limits_not_window():

@@ -96,7 +96,8 @@ def test_a_bush_face_shadows_the_unseen_cells_behind_it_until_the_ground_is_seen
 
 def test_a_scan_is_added_once_and_points_on_the_robot_are_ignored():
     m = memory()
-    s = scan(blob(2.0, 0.0, 0.12, 215, k=1) + blob(0.2, 0.0, 0.12, 215, k=4), t=0.0)   # one return, and the robot's legs
+    # One return 2 m ahead, and four from the robot's own legs.
+    s = scan(blob(2.0, 0.0, 0.12, 215, k=1) + blob(0.2, 0.0, 0.12, 215, k=4), t=0.0)
     m.update(state(), s)
     m.update(state(t=0.1), s)                                           # the same sweep read twice
     assert not m.solid.any(), "one return (counted once) is below min_solid_hits; the leg returns are dropped"
@@ -191,6 +192,30 @@ def test_near_the_goal_the_subgoal_is_the_goal_and_without_memory_too():
     assert planner.subgoal(m, 15.0, 0.5, (18.0, 0.0), now_s=0.0) == (18.0, 0.0)
     assert planner.subgoal(None, 0.0, 0.0, (18.0, 0.0), now_s=0.0) == (18.0, 0.0)
     assert RoutePlanner(RouteConfig(enabled=False)).subgoal(m, 0.0, 0.0, (18.0, 0.0), 0.0) == (18.0, 0.0)
+
+
+def test_a_goal_behind_a_trunk_close_by_is_not_the_subgoal():
+    """Within the lookahead, a goal straight behind a trunk would make the critic choose between the trunk and
+    standing still; the sub-goal leads round it instead."""
+    planner, m = RoutePlanner(RouteConfig()), FakeMemory()
+    m.fill(m.solid, 16.0, 16.3, -0.2, 0.2)
+    sx, sy = planner.subgoal(m, 14.5, 0.0, (18.0, 0.0), now_s=0.0)
+    assert (sx, sy) != (18.0, 0.0) and abs(sy) >= 0.5
+    assert RoutePlanner(RouteConfig()).subgoal(FakeMemory(), 14.5, 0.0, (18.0, 0.0), now_s=0.0) == (18.0, 0.0)
+
+
+def test_stuck_detector_judges_displacement_against_the_command():
+    from spot_vapor.control.progress import StuckDetector
+
+    pushing, walking, spinning = (StuckDetector(3.0, 0.25, 0.1) for _ in range(3))
+    results = {"pushing": [], "walking": [], "spinning": []}
+    for k in range(40):
+        results["pushing"].append(pushing.update(1.0 + 0.01 * (k % 2), 0.0, 0.0, (0.5, 0.0, 0.0)))
+        results["walking"].append(walking.update(0.05 * k, 0.0, 0.0, (0.5, 0.0, 0.0)))
+        results["spinning"].append(spinning.update(0.0, 0.0, 0.001 * k, (0.0, 0.0, 0.7)))
+    assert not any(results["pushing"][:30]) and all(results["pushing"][30:])
+    assert not any(results["walking"])
+    assert all(results["spinning"][30:])
 
 
 def test_route_cost_blocks_near_solids_and_charges_bushes():

@@ -151,6 +151,27 @@ class RouteConfig:
 
 
 @dataclass
+class RecoveryConfig:
+    """Recovery when stuck (control/recovery.py)."""
+
+    enabled: bool = True
+    stuck_window_s: float = 3.0      # stuck: over this long the body moved < stuck_fraction of the commanded motion
+    stuck_fraction: float = 0.25
+    backup_speed_m_s: float = 0.3    # then move straight away from where it pushed ...
+    backup_s: float = 1.5            # ... for this long
+    mark_depth_m: float = 0.6        # and remember this deep a strip ahead of the body as dense
+
+    def validate(self):
+        problems = [(k, "must be > 0") for k in ("stuck_window_s", "backup_speed_m_s", "backup_s")
+                    if getattr(self, k) <= 0]
+        if not 0.0 < self.stuck_fraction < 1.0:
+            problems.append(("stuck_fraction", "must be within (0, 1)"))
+        if self.mark_depth_m < 0:
+            problems.append(("mark_depth_m", "must be >= 0"))
+        return problems
+
+
+@dataclass
 class SafetyConfig:
     max_state_age_s: float = 0.5     # older state -> zero velocity
     max_scan_age_s: float = 0.5      # older scan (or none yet) -> zero velocity
@@ -201,6 +222,7 @@ class ControlConfig:
     context: ContextConfig = field(default_factory=ContextConfig)
     admissible: AdmissibleConfig = field(default_factory=AdmissibleConfig)
     route: RouteConfig = field(default_factory=RouteConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     dwa: DwaConfig = field(default_factory=DwaConfig)
 

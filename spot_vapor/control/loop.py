@@ -11,6 +11,7 @@ The route planner (route.py) turns the goal into a sub-goal a few metres along a
 memory; the goal map is drawn to it for every method. The end checks use the goal itself.
 
 A Policy scorer (has ``act``) replaces plan/score/argmax by its action clipped to V_s (see scorers/base.py).
+When the robot is stuck (recovery.py), a short straight move away replaces the decision, for every method.
 
 Decisions are held: the chosen command is sent again for ``control.decision_period_s`` (0.5 s, the span of one
 dataset transition) unless the context switch changes the plane or (planner methods) the command stops being
@@ -40,6 +41,7 @@ import numpy as np
 from spot_vapor.config import to_dict
 from spot_vapor.control.context import ContextSwitch
 from spot_vapor.control.outcome import EntrapmentDetector, path_length
+from spot_vapor.control.recovery import Recovery
 from spot_vapor.control.route import RoutePlanner
 from spot_vapor.control.safety import Safety, StopSignals, observation_is_finite
 from spot_vapor.control.scorers.base import best_index, is_policy
@@ -55,7 +57,8 @@ class TrialResult:
     """Outcome of one trial. Distances in m, times in s (backend clock), current in A.
 
     trajectory: (T, 2) body-centre positions, one per tick (world frame with a world, else odom).
-    modes: (T,) per-tick mode: holonomic | nonholonomic | policy | stopped (safety zeroed the command).
+    modes: (T,) per-tick mode: holonomic | nonholonomic | policy | recovery (control/recovery.py) | stopped
+        (safety zeroed the command).
     scorer_ms / tick_ms: per-tick wall-clock compute times (scorer alone; whole tick without the sleep).
     """
 
@@ -75,6 +78,7 @@ class TrialResult:
     start_xy: tuple[float, float] = (math.nan, math.nan)
     final_goal_distance_m: float = math.nan
     ticks: int = 0
+    recoveries: int = 0
     safety_stops: dict[str, int] = field(default_factory=dict)
     log_path: str | None = None
     plot_path: str | None = None
@@ -96,7 +100,7 @@ class TrialResult:
             "normalized_path_length": self.normalized_path_length, "mean_current_a": self.mean_current_a,
             "mode_switches": self.mode_switches, "message": self.message, "scorer": self.scorer,
             "goal_xy": list(self.goal_xy), "start_xy": list(self.start_xy),
-            "final_goal_distance_m": self.final_goal_distance_m, "ticks": self.ticks,
+            "final_goal_distance_m": self.final_goal_distance_m, "ticks": self.ticks, "recoveries": self.recoveries,
             "safety_stops": self.safety_stops, "scorer_ms": stats(self.scorer_ms), "tick_ms": stats(self.tick_ms),
             "log_path": self.log_path, "plot_path": self.plot_path,
         })
@@ -175,6 +179,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
     planner = Planner(ctl, config.perception.cell_size_m)
     context = ContextSwitch(ctl.context, config.perception.cell_size_m)
     route = RoutePlanner(ctl.route)
+    recovery = Recovery(ctl.recovery, 1.0 / ctl.rate_hz)
     safety = Safety(ctl)
     entrapment = EntrapmentDetector(window_s=ctl.entrapment_window_s)
     policy = is_policy(scorer)
@@ -313,6 +318,9 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                         if ms["score"] is not None:
                             scorer_ms.append(ms["score"])
                             hold = HeldDecision(chosen.copy(), mode, holonomic, elapsed + ctl.decision_period_s)
+                        rescue = recovery.update(now, state, command, obs, planner, perception.memory, route)
+                        if rescue is not None:
+                            chosen, mode, hold = rescue, "recovery", None
                 if problem is not None:
                     hold = None         # after any stop, decide afresh
                 sent, reason = safety.filter(chosen, problem)
@@ -365,7 +373,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
         mean_current_a=float(np.mean(currents)) if currents else math.nan,
         mode_switches=mode_switches, trajectory=xy, modes=modes, scorer_ms=scorer_ms, tick_ms=tick_ms,
         message=message, scorer=getattr(scorer, "name", ""), goal_xy=tuple(goal_xy), start_xy=tuple(start_xy),
-        final_goal_distance_m=goal_distance, ticks=ticks, safety_stops=safety_stops,
+        final_goal_distance_m=goal_distance, ticks=ticks, recoveries=recovery.count, safety_stops=safety_stops,
         log_path=str(runlog.path) if runlog.path else None)
     if plot and runlog.path is not None and len(xy):
         try:

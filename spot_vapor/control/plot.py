@@ -9,9 +9,10 @@ import numpy as np
 
 from spot_vapor.atomic import save_figure_atomic
 
-MODE_COLOURS = {"nonholonomic": "#1f77b4", "holonomic": "#ff7f0e", "policy": "#d62728", "stopped": "#7f7f7f"}
+MODE_COLOURS = {"nonholonomic": "#1f77b4", "holonomic": "#ff7f0e", "policy": "#d62728", "recovery": "#9467bd",
+                "stopped": "#7f7f7f"}
 MODE_LABELS = {"nonholonomic": "non-holonomic (vx, wz)", "holonomic": "holonomic (vx, vy)",
-               "policy": "policy action", "stopped": "safety stop"}
+               "policy": "policy action", "recovery": "recovery (stuck)", "stopped": "safety stop"}
 
 
 def plot_trajectory(path: str | Path, result, world=None, plants=None) -> Path:

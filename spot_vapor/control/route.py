@@ -11,9 +11,11 @@ accumulated map (Nav2: a global costmap and planner, DWB following its path); th
   the cells of the path followed last time cost ``hysteresis`` less, so two routes of equal cost (the two sides of
   a symmetric thicket) do not take turns.
 - The sub-goal is the farthest point, at most ``lookahead_m`` along the descent of the cost-to-go from the robot's
-  cell, that the robot can see in a straight line over cells of base cost (a carrot behind a bush's edge would
+  cell, that the robot can see in a straight line past bushes and solids (a carrot behind a bush's edge would
   draw the local planner straight through the bush); never nearer than ``min_lookahead_m`` along the route. The
-  goal itself when it is nearer. The goal map is drawn to it; the critic, V_a and the end checks are unchanged.
+  goal itself when the route reaches it within that and it is in sight (a goal behind a trunk 1 m ahead is not:
+  the critic would rather stand still than drive at the trunk). The goal map is drawn to it; the critic, V_a and
+  the end checks are unchanged.
 
 Without a memory, or with the robot outside the memory's box, the sub-goal is the goal.
 """
@@ -75,6 +77,15 @@ def descend(ctg: np.ndarray, j: int, i: int, max_cells: int) -> list[tuple[int, 
     return path
 
 
+def sight_blockers(solid: np.ndarray, dense: np.ndarray, cell_m: float, config: RouteConfig) -> np.ndarray:
+    """(ny, nx) bool: what a straight line to the sub-goal must not cross: dense cells (not grown) and cells within
+    ``clearance_m`` of a solid."""
+    blocked = dense.copy()
+    if solid.any():
+        blocked |= distance_transform_edt(~solid) * cell_m <= config.clearance_m
+    return blocked
+
+
 def route_cost(solid: np.ndarray, dense: np.ndarray, cell_m: float, config: RouteConfig) -> np.ndarray:
     """(ny, nx) cost per metre from the memory's solid and dense grids (module docstring)."""
     cost = np.ones(solid.shape)
@@ -97,11 +108,15 @@ class RoutePlanner:
 
     def reset(self) -> None:
         self._ctg = None
-        self._cost = None
+        self._blockers = None
         self._next_plan_s = -math.inf
         self._last_path_cells: list[tuple[int, int]] = []
         self.path = np.empty((0, 2))
         self.replans = 0
+
+    def replan_now(self) -> None:
+        """Replan at the next ``subgoal`` call (the memory changed: control/recovery.py)."""
+        self._next_plan_s = -math.inf
 
     def subgoal(self, memory, x: float, y: float, goal_xy, now_s: float) -> tuple[float, float]:
         goal = (float(goal_xy[0]), float(goal_xy[1]))
@@ -113,20 +128,19 @@ class RoutePlanner:
             return goal
         rj, ri, gj, gi = int(rj), int(ri), int(gj), int(gi)
         if self._ctg is None or now_s >= self._next_plan_s:
-            cost = route_cost(memory.solid, memory.dense, frame.cell, self.config)
+            solid, dense = memory.solid, memory.dense
+            cost = route_cost(solid, dense, frame.cell, self.config)
+            self._blockers = sight_blockers(solid, dense, frame.cell, self.config)
             for j, i in self._last_path_cells:
                 cost[j, i] *= 1.0 - self.config.hysteresis
-            self._cost = cost
             self._ctg = cost_to_go(grid_graph(cost, frame.cell), cost.shape, gj, gi)
             self._next_plan_s = now_s + self.config.replan_period_s
             self.replans += 1
             self._last_path_cells = descend(self._ctg, rj, ri, frame.ny * frame.nx)
             px, py = frame.center(*np.array(self._last_path_cells).T)
             self.path = np.stack([px, py], axis=1)
-        if math.hypot(goal[0] - x, goal[1] - y) <= self.config.lookahead_m:
-            return goal
         steps = descend(self._ctg, rj, ri, int(math.ceil(self.config.lookahead_m / frame.cell)) * 2)
-        target, travelled, (j0, i0) = steps[-1], 0.0, steps[0]
+        target, travelled, (j0, i0) = steps[0], 0.0, steps[0]
         for j, i in steps[1:]:
             travelled += frame.cell * math.hypot(j - j0, i - i0)
             j0, i0 = j, i
@@ -136,15 +150,15 @@ class RoutePlanner:
                 target = (j, i)
             else:
                 break
-        if target == (gj, gi):
+        if target == (gj, gi) and self._in_sight(frame, x, y, gj, gi, goal):
             return goal
         sx, sy = frame.center(*target)
         return float(sx), float(sy)
 
-    def _in_sight(self, frame, x: float, y: float, j: int, i: int) -> bool:
-        """Whether the segment from (x, y) to cell (j, i) crosses only cells of base cost (beyond the first 0.5 m,
-        where the robot may already stand in a bush's edge)."""
-        cx, cy = frame.center(j, i)
+    def _in_sight(self, frame, x: float, y: float, j: int, i: int, point=None) -> bool:
+        """Whether the segment from (x, y) to cell (j, i) (or to ``point`` in it) crosses no sight blocker (beyond
+        the first 0.5 m, where the robot may already stand in a bush's edge)."""
+        cx, cy = frame.center(j, i) if point is None else point
         length = math.hypot(cx - x, cy - y)
         along = np.arange(0.5, length, frame.cell / 2)
         if along.size == 0:
@@ -152,4 +166,4 @@ class RoutePlanner:
         sj, si, inside = frame.index(x + (cx - x) * along / length, y + (cy - y) * along / length)
         if not inside.all():
             return False
-        return bool(np.all(self._cost[sj, si] <= 1.0))
+        return not bool(self._blockers[sj, si].any())

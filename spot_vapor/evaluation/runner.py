@@ -51,7 +51,7 @@ def run_one(spec: TrialSpec, config) -> dict:
         "mode_switches": result.mode_switches, "message": result.message,
         "scorer_ms_median": float(np.median(scorer_ms)) if scorer_ms.size else None,
         "scorer_ms_mean": float(np.mean(scorer_ms)) if scorer_ms.size else None,
-        "ticks": result.ticks,
+        "ticks": result.ticks, "recoveries": result.recoveries,
         "start": [world.start.x, world.start.y, world.start.yaw], "goal": [world.goal.x, world.goal.y],
         "vegetation_seed": world.seed,
         "trajectory": decimate(np.asarray(result.trajectory, dtype=float)).round(3).tolist(),

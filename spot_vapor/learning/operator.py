@@ -16,8 +16,8 @@ state, command and the LiDAR maps. Nothing privileged enters the dataset.
   holonomically (vx, vy, no turn), which is what keeps Spot from winding vines around its legs.
 - Noise, so the log holds contrasts and not only good actions: Ornstein-Uhlenbeck noise on every axis, and
   "explore" spells (``explore_rate_per_s``, ``explore_s``) of random commands from the velocity box.
-- Stuck (moved < 25% of the commanded distance over 3 s) or touching a solid: back up, with a random sideways
-  component, for ``recovery_s``.
+- Stuck (control/progress.py: moved < 25% of the commanded distance over 3 s) or touching a solid: back up, with
+  a random sideways component, for ``recovery_s``.
 
 ``command(state) -> (vx, vy, wz)``; ``recoveries`` and ``mode_time_s`` as the Wanderer has them.
 """
@@ -25,15 +25,16 @@ state, command and the LiDAR maps. Nothing privileged enters the dataset.
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 from spot_vapor.control.config import VelocityLimits
+from spot_vapor.control.progress import StuckDetector
 from spot_vapor.control.route import cost_to_go, grid_graph
 from spot_vapor.learning.config import OperatorConfig
 from spot_vapor.sim.world import footprint_distance_window
 
 LOOKAHEAD_BEARINGS = 32
+STUCK_FRACTION = 0.25    # stuck: moved less than this fraction of the commanded motion over stuck_window_s
 
 
 class CostGrid:
@@ -96,8 +97,8 @@ class Operator:
         self.waypoint = None
         self.ctg = None
         self.waypoint_age_s = 0.0
-        self._history: deque = deque()     # (t, x, y, commanded speed)
-        self._last_speed = 0.0
+        self._stuck_detector = StuckDetector(config.stuck_window_s, STUCK_FRACTION, self.dt)
+        self._last_cmd = np.zeros(3)
 
     # -- waypoints -----------------------------------------------------------------------------------------
     def _new_waypoint(self, x: float, y: float) -> None:
@@ -118,18 +119,6 @@ class Operator:
         self.waypoint = (px, py)
         self.ctg = self.grid.cost_to_go(px, py)
         self.waypoint_age_s = 0.0
-
-    # -- stuck detection -------------------------------------------------------------------------------------
-    def _stuck(self, state, commanded_speed: float) -> bool:
-        c = self.cfg
-        self._history.append((state.time_s, state.x, state.y, commanded_speed))
-        while self._history and state.time_s - self._history[0][0] > c.stuck_window_s:
-            self._history.popleft()
-        t0, x0, y0, _ = self._history[0]
-        if state.time_s - t0 < c.stuck_window_s - 1.5 * self.dt:
-            return False
-        expected = sum(h[3] for h in self._history) * self.dt
-        return expected > 0.3 and math.hypot(state.x - x0, state.y - y0) < 0.25 * expected
 
     # -- the driving itself ------------------------------------------------------------------------------------
     def _follow(self, state) -> np.ndarray:
@@ -155,7 +144,7 @@ class Operator:
             self._new_waypoint(state.x, state.y)
         self.waypoint_age_s += dt
         self.mode_left_s -= dt
-        stuck = self._stuck(state, self._last_speed)
+        stuck = self._stuck_detector.update(state.x, state.y, state.yaw, self._last_cmd)
         if self.mode == "drive":
             if state.solid_contact is not None or stuck:
                 self._start_recovery()
@@ -163,7 +152,7 @@ class Operator:
                 self.mode, self.mode_left_s = "explore", self.rng.uniform(0.5, c.explore_s)
         elif self.mode_left_s <= 0:
             self.mode = "drive"
-            self._history.clear()
+            self._stuck_detector.reset()
         if self.mode == "recover":
             cmd = self.recovery_cmd.copy()
         elif self.mode == "explore":
@@ -181,7 +170,7 @@ class Operator:
             cmd = cmd + self.noise
         cmd = np.array([np.clip(cmd[0], lim.vx_min, lim.vx_max), np.clip(cmd[1], -lim.vy_max, lim.vy_max),
                         np.clip(cmd[2], -lim.wz_max, lim.wz_max)])
-        self._last_speed = float(np.hypot(cmd[0], cmd[1]))
+        self._last_cmd = cmd
         self.mode_time_s[self.mode] = self.mode_time_s.get(self.mode, 0.0) + dt
         return float(cmd[0]), float(cmd[1]), float(cmd[2])
 
@@ -189,4 +178,4 @@ class Operator:
         self.mode, self.mode_left_s = "recover", self.cfg.recovery_s
         self.recovery_cmd = np.array([-0.3, self.rng.choice([-1.0, 1.0]) * self.rng.uniform(0.0, 0.3), 0.0])
         self.recoveries += 1
-        self._history.clear()
+        self._stuck_detector.reset()

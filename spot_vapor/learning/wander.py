@@ -26,12 +26,9 @@ from collections import deque
 import numpy as np
 
 from spot_vapor.control.config import VelocityLimits
+from spot_vapor.control.progress import StuckDetector, wrap_angle as _wrap
 from spot_vapor.driver.types import RobotState
 from spot_vapor.learning.config import WanderConfig
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 class Wanderer:
@@ -60,8 +57,8 @@ class Wanderer:
         self.mode_left_s = 0.0
         self.waypoint: tuple[float, float] | None = None
         self.strafe_sign = 1.0
-        self._stuck_s = 0.0
-        self._history: deque = deque(maxlen=max(2, int(round(config.stuck_window_s / self.dt)) + 1))
+        self._stuck = False
+        self._stuck_detector = StuckDetector(config.stuck_window_s, config.stuck_fraction, self.dt)
         self.recoveries = 0
         self.mode_time_s: dict[str, float] = {}
 
@@ -142,14 +139,15 @@ class Wanderer:
         duration = self.cfg.recovery_s * min(len(self._recent_recoveries), 3)
         self.mode, self.mode_left_s = "recover", duration
         self.recoveries += 1
-        self._history.clear()
+        self._stuck_detector.reset()
 
     # --- one tick -------------------------------------------------------------------------------------------------
     def command(self, state: RobotState) -> tuple[float, float, float]:
         c, dt = self.cfg, self.dt
-        self._update_stuck(state)
+        # Judged on the command of the previous tick, the one the robot has been executing.
+        self._stuck = self._stuck_detector.update(state.x, state.y, state.yaw, self.cmd)
         if self.mode != "recover":
-            if state.solid_contact is not None or self._stuck_s >= c.stuck_window_s:
+            if state.solid_contact is not None or self._stuck:
                 self._start_recovery(state)
             elif not self._inside(state.x, state.y, c.bounds_margin_m) and self.mode != "return":
                 self.mode, self.waypoint, self.mode_left_s = "return", self._centre(state), 30.0
@@ -162,7 +160,7 @@ class Wanderer:
             if state.solid_contact is not None:
                 self._start_recovery(state)          # still touching: try another way out
             else:
-                self._stuck_s = 0.0
+                self._stuck = False
                 self.mode, self.waypoint = "seek", self._draw_waypoint(state)
                 self.mode_left_s = float(self.rng.exponential(self.cfg.mode_mean_s))
         if self.mode == "recover":
@@ -193,22 +191,3 @@ class Wanderer:
         if self.mode == "strafe":
             return np.array([0.1, 0.35 * self.strafe_sign, 0.0])
         return np.array([c.cruise_vx, 0.0, 0.0])
-
-    def _update_stuck(self, state: RobotState) -> None:
-        """Stuck: over the last ``stuck_window_s`` the body moved (or turned) less than ``stuck_fraction`` of what
-        the commands asked for. Judged on odometry displacement, not instantaneous speed: a robot caught in vines
-        jitters at 0.2-0.5 m/s while going nowhere."""
-        c = self.cfg
-        self._history.append((state.x, state.y, state.yaw, math.hypot(self.cmd[0], self.cmd[1]), abs(self.cmd[2])))
-        if len(self._history) < self._history.maxlen:
-            self._stuck_s = 0.0
-            return
-        x0, y0, yaw0 = self._history[0][:3]
-        lin = float(np.mean([h[3] for h in self._history]))
-        ang = float(np.mean([h[4] for h in self._history]))
-        moved = math.hypot(state.x - x0, state.y - y0)
-        turned = abs(_wrap(state.yaw - yaw0))
-        window = (len(self._history) - 1) * self.dt
-        lin_stuck = lin > 0.1 and moved < c.stuck_fraction * lin * window
-        ang_stuck = lin <= 0.1 and ang > 0.2 and turned < c.stuck_fraction * ang * window
-        self._stuck_s = c.stuck_window_s if (lin_stuck or ang_stuck) else 0.0

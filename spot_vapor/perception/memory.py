@@ -24,7 +24,7 @@ Per odom-frame cell (``cell_size_m``, the perception maps' beta) over a box arou
 A cell is **solid** when it has ``min_solid_hits`` bright low returns, or its elevated mean intensity is
 >= ``solid_intensity`` x i_m (a trunk); **dense** (bush, vine) when its elevated mean intensity is >=
 ``dense_intensity`` x i_m, or it is in a dense return's shadow and was never seen otherwise. Unseen cells are
-neither.
+neither. Cells where the robot got stuck (``mark_dense``, control/recovery.py) are dense too.
 """
 
 from __future__ import annotations
@@ -95,6 +95,7 @@ class TerrainMemory:
         self.elevated_intensity = np.full((ny, nx), np.nan, dtype=np.float32)
         self.ground_seen = np.zeros((ny, nx), dtype=bool)
         self.shadow = np.zeros((ny, nx), dtype=bool)
+        self.marked = np.zeros((ny, nx), dtype=bool)
         self.last_scan_time = math.nan
 
     def update(self, state, scan) -> None:
@@ -130,6 +131,12 @@ class TerrainMemory:
                 sj, si, s_in = f.index(x[dense] + dx / r * d, y[dense] + dy / r * d)
                 self.shadow[sj[s_in], si[s_in]] = True
 
+    def mark_dense(self, xy: np.ndarray) -> None:
+        """Mark the cells under odom points (K, 2) as dense (what the robot got stuck in: control/recovery.py)."""
+        pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        j, i, inside = self.frame.index(pts[:, 0], pts[:, 1])
+        self.marked[j[inside], i[inside]] = True
+
     @property
     def solid(self) -> np.ndarray:
         """(ny, nx) bool: remembered solid cells."""
@@ -144,7 +151,7 @@ class TerrainMemory:
         with np.errstate(invalid="ignore"):
             dense = self.elevated_intensity >= self.config.dense_intensity * INTENSITY_MAX
         unseen = np.isnan(self.elevated_intensity) & ~self.ground_seen
-        return (dense | (self.shadow & unseen)) & ~self.solid
+        return (dense | self.marked | (self.shadow & unseen)) & ~self.solid
 
     def solid_in_body(self, x: float, y: float, yaw: float, n: int, beta: float) -> np.ndarray:
         """(n, n) bool robot-centric grid (costmaps.py layout) of the remembered solid cells, for a robot at odom
