@@ -18,8 +18,8 @@ may enter a solid cell. When the footprint already overlaps a solid (noise, or a
 admissible when it comes no more than GRAZE_TOLERANCE_M closer, so the robot can always back away or glide along.
 Zero velocity is always admissible. The scorer then picks among what is left (eq. 12 argmax over V_r ∩ V_a).
 
-What it cannot see: a low log closer than ~1.7 m is below the VLP-16's lowest ring, and at grazing incidence its
-returns are often dimmer than the threshold; those stay the critic's job (scenario 4).
+A low log closer than ~1.7 m is below the VLP-16's lowest ring: the solid cells also include the terrain memory's
+(``Observation.remembered_solid``, perception/memory.py), which keeps a branch seen from further away.
 """
 
 from __future__ import annotations
