@@ -512,3 +512,167 @@ def test_sim_backend_culls_and_its_scans_equal_full_casts():
         assert backend.lidar.last_cast_count < backend.lidar.ray_count
     finally:
         backend.close()
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Rays answered in numpy against the scene's prisms (Lidar.set_prisms, sim/ray_prisms.py) instead of rayTestBatch:
+# every ray must get what Bullet reports (body, distance, face normal up to sign), and the scan must be the same.
+
+from spot_vapor.sim.ray_prisms import Prism, PrismSet, prism_of_mesh      # noqa: E402
+from spot_vapor.sim.scene import prism_mesh, static_mesh_body             # noqa: E402
+
+
+def per_ray_bullet_and_prisms(backend, pose):
+    """(bullet, prisms) per-ray results for one pose (x, y, z, roll, pitch, yaw): body ids (R,), distances (R,;
+    inf: miss), |cos incidence| (R,)."""
+    x, y, z, roll, pitch, yaw = pose
+    lidar = Lidar(backend.client, backend.config.lidar, np.random.default_rng(0))
+    lidar.set_prisms(PrismSet(backend.scene.prisms), backend.scene.ground)
+    rotation = quat_to_matrix(p.getQuaternionFromEuler([roll, pitch, yaw]))
+    origin = np.array([x, y, z]) + rotation @ lidar.sensor_offset_body
+    dirs = lidar.directions_body @ rotation.T
+    max_range = lidar.config.max_range_m
+    out = []
+    for answer in (lidar._cast(np.ascontiguousarray(np.broadcast_to(origin, dirs.shape)), origin + dirs * max_range),
+                   lidar._cast_prisms(origin, dirs)):
+        body, _, fraction, normal = answer
+        out.append((body, np.where(body >= 0, fraction * max_range, np.inf),
+                    np.abs(np.einsum("ij,ij->i", normal, dirs))))
+    assert lidar.last_cast_count == 0
+    return out
+
+
+def assert_prisms_agree_with_bullet(backend, poses):
+    for pose in poses:
+        (b_body, b_dist, b_cos), (a_body, a_dist, a_cos) = per_ray_bullet_and_prisms(backend, pose)
+        assert np.array_equal(a_body, b_body), f"pose {pose}: {np.sum(a_body != b_body)} rays hit another body"
+        hit = b_body >= 0
+        np.testing.assert_allclose(a_dist[hit], b_dist[hit], rtol=0, atol=1e-7)
+        np.testing.assert_allclose(a_cos[hit], b_cos[hit], rtol=0, atol=1e-7)
+
+
+SCENARIO2_POSES = [(0, 0, 0.5, 0, 0, 0), (3, 1, 0.5, 0.001, -0.0005, 0.5), (6.5, -1.5, 0.48, 0, 0, 2.5),
+                   (7, 0, 0.5, 0, 0, 0), (10, 0, 0.5, 0, 0, 1.0), (15.5, 2, 0.55, 0.02, 0.01, -2.0),
+                   (2, -4, 0.5, 0.15, -0.1, 3.0), (20, 5, 1.5, -0.3, 0.2, 0.7), (11, 3, 0.5, 0, 0, 0.3)]
+
+
+def test_prism_rays_equal_bullet_rays_in_scenario2(scenario2):
+    """Start, the U, inside the thicket (the sensor inside several foliage prisms), near a bush wall, rotated,
+    tilted up to 17 deg, raised to 1.5 m: every ray of every pose."""
+    assert_prisms_agree_with_bullet(scenario2, SCENARIO2_POSES)
+
+
+def test_prism_rays_equal_bullet_rays_next_to_walls_rocks_trees_and_inside_a_bush():
+    world = parse_world({
+        "format": "spot-vapor-world/1", "name": "prism-solids",
+        "bounds": {"xmin": -10, "ymin": -10, "xmax": 10, "ymax": 10},
+        "start": {"x": 0, "y": 0}, "goal": {"x": 8, "y": 0},
+        "objects": [{"type": "wall", "x": 3, "y": 2, "length": 4, "thickness": 0.3, "height": 1.5, "yaw": 0.4},
+                    {"type": "wall", "x": -4, "y": -1, "length": 6, "thickness": 0.2, "height": 0.3, "yaw": 1.9},
+                    {"type": "rock", "x": 2, "y": -2, "radius": 0.5, "height": 0.4},
+                    {"type": "tree", "x": -2, "y": 3, "radius": 0.3, "height": 8},
+                    {"type": "bush", "x": 5, "y": -3, "radius": 1.0, "height": 1.2},
+                    {"type": "grass", "x": 0.6, "y": 0.1, "radius": 0.01, "height": 0.6}]})
+    backend = SimBackend(world, seed=0)
+    backend.connect()
+    try:
+        assert_prisms_agree_with_bullet(backend, [
+            (0, 0, 0.5, 0, 0, 0), (1, 0.5, 0.5, 0, 0, 1.0), (4, -1, 0.5, 0.05, 0.05, 2.0),
+            (5.2, -3.1, 0.5, 0, 0, 0.4),            # inside the bush's foliage prism
+            (5.93, -3.0, 0.5, 0, 0, 0.0),           # inside it, 4 cm from its wall
+            (6.05, -3.0, 0.5, 0, 0, 0.0),           # just outside it
+            (0.6, 0.1, 0.7, 0, 0, 0.0),             # straight above a grass stem
+            (-3.0, 3.0, 0.5, 0, 0, 0.0)])           # 0.7 m from the tree
+    finally:
+        backend.close()
+
+
+def test_prism_rays_equal_bullet_rays_among_logs_and_in_grass_the_robot_is_bending():
+    backend = SimBackend(load_world(WORLDS / "scenario4.yaml"), seed=0)
+    backend.connect()
+    try:
+        start = backend.world.start
+        assert_prisms_agree_with_bullet(backend, [(start.x, start.y, 0.5, 0, 0, start.yaw),
+                                                  (8, -0.5, 0.5, 0, 0, 1.3), (12, 2, 0.5, 0.01, 0, -0.4)])
+    finally:
+        backend.close()
+    backend = SimBackend(load_world(WORLDS / "test-grass.yaml"), seed=1)
+    backend.connect()
+    try:
+        backend.stand()
+        backend.send_velocity(0.8, 0.0, 0.2, 2.0)
+        backend.sleep(1.5)
+        assert backend.vegetation.active_stalk_count() > 0      # dynamic stalks exist: rays must not see them
+        pos, quat = p.getBasePositionAndOrientation(backend.robot, physicsClientId=backend.client)
+        assert_prisms_agree_with_bullet(backend, [(*pos, *p.getEulerFromQuaternion(quat))])
+    finally:
+        backend.close()
+
+
+def test_prism_rays_reproduce_bullets_edge_tolerance(client):
+    """Bullet counts a triangle hit up to 1e-4 x (its height over an edge) outside that edge: rays grazing a 1.5 m
+    prism's top edge 0.1 mm above it hit, 0.3 mm above it miss, in Bullet and in the prisms alike."""
+    verts, tris = prism_mesh(0.5, 1.5, 10, center=(3.0, 0.0), bottom=False)
+    body = static_mesh_body(client, verts, tris, cg.RAY_ONLY, cg.STATIC)
+    prisms = PrismSet([prism_of_mesh(verts, bottom=False, body=body)])
+    origin = np.array([0.0, 0.0, 1.0])
+    # aim just above the middle of the top edge of the wall between corners 4 and 5 (at 144 and 180 deg), which
+    # faces the sensor
+    edge_middle = (verts[4, :2] + verts[5, :2]) / 2
+    results = {}
+    for above_mm in (0.05, 0.1, 0.3, 1.0):
+        target = np.array([edge_middle[0], edge_middle[1], 1.5 + above_mm / 1000.0])
+        d = (target - origin) / np.linalg.norm(target - origin)
+        bullet = p.rayTestBatch([origin.tolist()], [(origin + 10 * d).tolist()], collisionFilterMask=cg.RAY_MASK,
+                                physicsClientId=client)[0]
+        ours = prisms.cast(origin, d[None, :], 10.0, 1)
+        results[above_mm] = (bullet[0] == body, bool(ours.body[0] == body))
+        if bullet[0] == body:
+            assert ours.distance[0] == pytest.approx(bullet[2] * 10.0, abs=1e-9)
+    assert results == {0.05: (True, True), 0.1: (True, True), 0.3: (False, False), 1.0: (False, False)}
+
+
+def test_sensor_inside_a_rock_casts_the_rays_that_tie_between_its_bottom_and_the_ground():
+    world = parse_world({
+        "format": "spot-vapor-world/1", "name": "in-rock",
+        "bounds": {"xmin": -10, "ymin": -10, "xmax": 10, "ymax": 10},
+        "start": {"x": -5, "y": 0}, "goal": {"x": -8, "y": 0},
+        "objects": [{"type": "rock", "x": 2, "y": 0, "radius": 3.0, "height": 1.5}]})
+    backend = SimBackend(world, seed=0)
+    backend.connect()
+    try:
+        full = Lidar(backend.client, backend.config.lidar, np.random.default_rng(5))
+        ours = Lidar(backend.client, backend.config.lidar, np.random.default_rng(5))
+        ours.set_prisms(PrismSet(backend.scene.prisms), backend.scene.ground)
+        pose = ([2.0, 0.1, 0.4], [0, 0, 0, 1])       # the sensor (0.6 m) inside the rock, > 2.3 m from its walls
+        assert_same_scan(full.scan(*pose, backend.scene_reflectivity, 0.0),
+                         ours.scan(*pose, backend.scene_reflectivity, 0.0))
+        assert 0 < ours.last_cast_count < ours.ray_count     # only the downward rays through the bottom cap
+    finally:
+        backend.close()
+
+
+def test_prism_set_rejects_bad_rings_and_set_prisms_needs_the_ground(client):
+    with pytest.raises(ValueError, match="convex"):
+        PrismSet([Prism(np.array([[0, 0], [0, 1], [1, 1], [1, 0]], float), 0.0, 1.0, False, 1)])   # clockwise
+    with pytest.raises(ValueError, match="top"):
+        PrismSet([Prism(np.array([[0, 0], [1, 0], [1, 1]], float), 1.0, 1.0, False, 1)])
+    lidar = Lidar(client, LidarConfig(), np.random.default_rng(0))
+    with pytest.raises(ValueError, match="ground"):
+        lidar.set_prisms(PrismSet([]))
+
+
+def test_sim_backend_answers_rays_from_prisms_and_its_scans_equal_full_casts():
+    backend = SimBackend(load_world(WORLDS / "scenario2.yaml"), seed=4)
+    backend.connect()
+    try:
+        assert backend.lidar.prisms is not None and backend.lidar.prisms.count == len(backend.scene.prisms) > 600
+        full = Lidar(backend.client, backend.config.lidar, np.random.default_rng())
+        full.rng.bit_generator.state = backend.lidar.rng.bit_generator.state
+        for x in (0.0, 10.0):
+            pos, quat = [x, 0.0, 0.5], p.getQuaternionFromEuler([0.01, -0.02, 0.3])
+            assert_same_scan(full.scan(pos, quat, backend.scene_reflectivity, 0.0),
+                             backend.lidar.scan(pos, quat, backend.scene_reflectivity, 0.0))
+            assert backend.lidar.last_cast_count == 0
+    finally:
+        backend.close()

@@ -116,6 +116,11 @@ class SimBackend(BackendBase):
             # Rays that can only meet the ground are computed, not cast; the scan is the same (docs/lidar.md).
             self.lidar.set_occupancy(OccupancyGrid.from_plants(self.plants, self.config.vegetation),
                                      self.scene.ground)
+            from spot_vapor.sim.ray_prisms import PrismSet
+
+            # Every ray-visible body besides the ground is an upright prism mesh: rays are answered in numpy
+            # (sim/ray_prisms.py), the same as Bullet's; the cull above serves the sweeps it cannot answer.
+            self.lidar.set_prisms(PrismSet(self.scene.prisms), self.scene.ground)
         self.command = VelocityCommand(self.config.locomotion)
         self._last_setpoint = np.zeros(3)
         self.power = PowerModel(self.config.power)

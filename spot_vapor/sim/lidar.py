@@ -43,7 +43,8 @@ import pybullet as p
 from spot_vapor.driver.types import Scan
 from spot_vapor.sim.collision_groups import RAY_MASK, STATIC
 from spot_vapor.sim.config import LidarConfig
-from spot_vapor.sim.lidar_occupancy import OccupancyGrid, blocked_within, plan_cull
+from spot_vapor.sim.lidar_occupancy import OccupancyGrid, blocked_within, ground_distance, plan_cull
+from spot_vapor.sim.ray_prisms import PrismSet
 
 # pybullet refuses batches of MAX_RAY_INTERSECTION_BATCH_SIZE (16384) or more rays.
 RAY_BATCH_LIMIT = 16383
@@ -131,6 +132,7 @@ class Lidar:
         self.ground_body = -1
         self._plan_key = None      # pose the cached cull plan was made for
         self._plan = None
+        self.prisms: PrismSet | None = None
         self.last_cast_count = self.ray_count      # rays handed to rayTestBatch by the last scan
 
     def set_occupancy(self, grid: OccupancyGrid | None, ground_body: int = -1) -> None:
@@ -146,6 +148,21 @@ class Lidar:
         self.ground_body = int(ground_body)
         self._plan_key = None
         self._plan = None
+
+    def set_prisms(self, prisms: PrismSet | None, ground_body: int = -1) -> None:
+        """Compute every ray in numpy against ``prisms`` and the ground (sim/ray_prisms.py), casting none.
+
+        ``prisms`` must hold everything rays can see except the ground plane, which must be the flat plane z = 0
+        with body id ``ground_body`` (as for ``set_occupancy``). The scan is the same as a full cast. Sweeps the
+        prisms cannot answer (sensor below the ground, a vertical ray) fall back to the occupancy cull if one is
+        set, else to a full cast; rays whose answer ties between a bottom cap and the ground are cast. ``None``
+        switches it off.
+        """
+        if prisms is not None and ground_body < 0:
+            raise ValueError("Lidar.set_prisms: need the ground plane's body id")
+        self.prisms = prisms
+        if prisms is not None:
+            self.ground_body = int(ground_body)
 
     def scan(self, body_pos: Sequence[float], body_quat: Sequence[float], reflectivity_of: ReflectivityOf,
              time_s: float) -> Scan:
@@ -167,7 +184,10 @@ class Lidar:
         gc_was_enabled = gc.isenabled()
         gc.disable()
         try:
-            if self.occupancy is None:
+            answered = self._cast_prisms(origin, dirs_world) if self.prisms is not None else None
+            if answered is not None:
+                body_ids, link_ids, fraction, normals = answered
+            elif self.occupancy is None:
                 body_ids, link_ids, fraction, normals = self._cast(ray_from, ray_to)
                 self.last_cast_count = self.ray_count
             else:
@@ -199,6 +219,32 @@ class Lidar:
         points[:, :3] = self.sensor_offset_body + self.directions_body[idx] * measured[idx, None]
         points[:, 3] = intensity
         return Scan(points=points, time_s=time_s, source="sim")
+
+    def _cast_prisms(self, origin: np.ndarray, dirs_world: np.ndarray):
+        """Like ``_cast`` over all rays, computed against ``self.prisms`` and the ground plane; None where the
+        prisms cannot answer this sweep (see ``set_prisms``)."""
+        cfg = self.config
+        if origin[2] <= 0:
+            return None
+        try:
+            hits = self.prisms.cast(origin, dirs_world, cfg.max_range_m, cfg.rings)
+        except ValueError:       # a (near-)vertical ray
+            return None
+        ground_m = ground_distance(origin, dirs_world, cfg.max_range_m)      # (R,) inf: no ground hit in range
+        on_ground = np.isfinite(ground_m) & (ground_m < hits.distance)
+        body_ids = np.where(on_ground, self.ground_body, hits.body)
+        link_ids = np.full(self.ray_count, -1, dtype=np.int64)
+        fraction = np.minimum(np.where(on_ground, ground_m, hits.distance) / cfg.max_range_m, 1.0)
+        normals = np.where(on_ground[:, None], np.array([0.0, 0.0, 1.0]), hits.normal)
+        # A bottom cap on the ground plane: which of the two bodies Bullet reports is not modelled; ask it.
+        tied = np.flatnonzero(hits.ambiguous & ~on_ground)
+        self.last_cast_count = len(tied)
+        if len(tied):
+            ids, links, tied_fraction, tied_normals = self._cast(
+                np.ascontiguousarray(np.broadcast_to(origin, (len(tied), 3))),
+                origin + dirs_world[tied] * cfg.max_range_m)
+            body_ids[tied], link_ids[tied], fraction[tied], normals[tied] = ids, links, tied_fraction, tied_normals
+        return body_ids, link_ids, fraction, normals
 
     def _cast_culled(self, origin: np.ndarray, dirs_world: np.ndarray):
         """Like ``_cast`` over all rays, but rays that can only meet the ground get the analytic ground return,

@@ -20,6 +20,7 @@ import numpy as np
 import pybullet as p
 
 from spot_vapor.sim.collision_groups import RAY_ONLY, ROBOT, STATIC
+from spot_vapor.sim.ray_prisms import Prism, prism_of_mesh
 from spot_vapor.sim.world import Plant, World
 
 # Bodies rays must see carry bit STATIC (= pybullet's ray filter group) in their mask.
@@ -101,6 +102,9 @@ class Scene:
     solids: dict[int, str] = field(default_factory=dict)          # uid -> "tree" | "wall" | "rock"
     reflectivity: dict[int, float] = field(default_factory=dict)  # uid -> 0..1
     ground_reflectivity: float = 0.08
+    # Every ray-visible body besides the ground is made of these upright convex prisms (the LiDAR casts rays
+    # against them in numpy: sim/ray_prisms.py). Whoever adds a ray-visible body adds its prisms here.
+    prisms: list[Prism] = field(default_factory=list)
 
     def reflectivity_of(self, uid: int, link: int) -> float:
         """The lookup the LiDAR uses; unknown bodies (none expected) reflect like the ground."""
@@ -124,4 +128,5 @@ def build_static_scene(client: int, world: World, plants: Sequence[Plant], gui: 
         p.changeDynamics(uid, -1, lateralFriction=0.6, physicsClientId=client)
         scene.solids[uid] = plant.type
         scene.reflectivity[uid] = plant.reflectivity
+        scene.prisms.append(prism_of_mesh(verts, bottom=True, body=uid))
     return scene

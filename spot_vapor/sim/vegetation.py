@@ -52,6 +52,7 @@ import pybullet as p
 
 from spot_vapor.sim.collision_groups import RAY_ONLY, ROBOT, STATIC, VEGETATION
 from spot_vapor.sim.config import VegetationConfig
+from spot_vapor.sim.ray_prisms import prism_of_mesh
 from spot_vapor.sim.scene import PLANT_COLORS, Scene, merge_meshes, prism_mesh, static_mesh_body
 from spot_vapor.sim.world import Plant
 
@@ -179,6 +180,7 @@ class VegetationField:
             verts, tris = merge_meshes(groups[(kind, refl)])
             uid = static_mesh_body(self.client, verts, tris, RAY_ONLY, STATIC, PLANT_COLORS.get(kind), self.gui)
             self.scene.reflectivity[uid] = refl
+            self.scene.prisms.extend(prism_of_mesh(v, bottom=False, body=uid) for v, _ in groups[(kind, refl)])
             bodies.append(uid)
         return bodies
 

@@ -1,0 +1,447 @@
+"""LiDAR ray casting against the scene's upright convex prisms in numpy, reproducing Bullet's triangle ray test.
+
+Everything the LiDAR sees besides the ground plane z = 0 is an upright prism over a convex polygon, a static
+triangle mesh made by ``sim.scene.polygon_prism``: tree and rock prisms and wall boxes (sim/scene.solid_mesh, with
+a bottom cap) and the ray-only grass/vine stems and bush foliage prisms (sim/vegetation.VegetationField, without).
+``PrismSet.cast`` returns, for every ray, what ``rayTestBatch`` reports for those meshes -- the closest triangle
+the ray crosses, its body and its face normal -- without a pybullet call; ``Lidar.set_prisms`` uses it.
+
+What Bullet does (btTriangleRaycastCallback::processTriangle, bullet3 src/BulletCollision/NarrowPhaseCollision/
+btRaycastCallback.cpp): a triangle is hit when the ray segment crosses its plane (either side: a ray starting
+inside a bush's foliage prism hits the wall from behind) at a point p with cross(v_i - p, v_j - p) . n >=
+-1e-4 |n|^2 for its three edges, n = (v1 - v0) x (v2 - v0). That tolerance lets p lie up to 1e-4 x (the
+triangle's height over the edge) outside each edge, so every mesh face is a little larger than its polygon: a side
+wall (two triangles of base w and height H) reaches 1e-4 H above its top edge (0.15 mm for a 1.5 m bush) and 1e-4 w
+past its vertical edges; the top cap (a fan from corner 0) reaches past each polygon edge by 1e-4 x the fan
+triangle's height over it. Rays grazing a top edge are common enough (~1 in 10^4 of a scan) that this matters for
+exact agreement, so it is reproduced here per face (``EDGE_TOLERANCE``). (The grown triangles' corners, ~1e-8 m^2,
+are not.)
+
+How: per face a ray crosses (side walls, top cap, bottom cap if the mesh has one), the crossing distance and the
+test above in closed form; the closest crossing over all faces of all prisms wins, and the ground plane (computed
+by the caller) if it is closer still. Prisms holding the sensor (inside bush foliage) come first: from inside, the
+first face crossed is where the ray leaves (a slab exit, exact), which bounds every ray's hit. The other pairs
+(ray, prism) are generated per ring by azimuth (the rays of a ring are sorted by azimuth once per sweep; a prism's
+footprint subtends an azimuth window), pruned by height, and processed in stages of where the ray can first reach
+the prism, so rays that already hit something nearer skip the prisms behind it.
+
+Units: metres, radians, world frame. Arrays float64 unless noted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Sequence
+
+import numpy as np
+
+# Bullet's edge tolerance factor (btRaycastCallback.cpp: edge_tolerance = -0.0001 |n|^2).
+EDGE_TOLERANCE = 1e-4
+# Padding of the candidate search (relative on a prism's circumradius, absolute on azimuth windows): it only
+# selects candidate pairs, the face tests decide, so it is grown well past float rounding.
+RADIUS_PAD = 1e-6
+AZIMUTH_PAD_RAD = 1e-6
+# Below this |d_xy| a ray counts as vertical: PrismSet.cast refuses such sweeps (a 16-ring LiDAR never has them
+# short of a flipped robot; the caller casts with pybullet instead).
+STEEP_HORIZ = 1e-3
+# Pairs are processed in stages by a lower bound of the horizontal distance at which the ray can first meet the
+# prism (m, stage upper bounds): a ray that hit something in an earlier stage nearer than that bound skips the pair.
+STAGES_M = (0.3, 0.6, 1.0, 1.5, 2.5, 4.0, 7.0, 12.0, math.inf)
+
+
+@dataclass(frozen=True)
+class Prism:
+    """One upright convex prism mesh: ``ring`` (n, 2) polygon corners counter-clockwise (world x, y), from ``z0``
+    to ``z1``; ``bottom``: whether the mesh has a bottom cap; ``body``: the pybullet body holding it."""
+
+    ring: np.ndarray
+    z0: float
+    z1: float
+    bottom: bool
+    body: int
+
+
+def prism_of_mesh(verts: np.ndarray, bottom: bool, body: int) -> Prism:
+    """The Prism of a ``sim.scene.polygon_prism`` mesh (vertices (2n, 3): bottom ring, then top ring).
+
+    The triangulation must be polygon_prism's (side quads (i, j, n+j), (i, n+j, n+i); caps fanned from corner 0):
+    the edge tolerances depend on it."""
+    verts = np.asarray(verts, dtype=np.float64)
+    n = len(verts) // 2
+    return Prism(verts[:n, :2].copy(), float(verts[0, 2]), float(verts[n, 2]), bool(bottom), int(body))
+
+
+@dataclass(frozen=True)
+class PrismHits:
+    """Closest prism hit per ray (R,): ``distance`` (m along the ray; inf: none), ``body`` (-1: none), ``normal``
+    (R, 3) unit normal of the face hit (sign arbitrary, zero where none), ``ambiguous`` (R,) bool: the hit is a bottom
+    cap, which lies on the ground plane: the two bodies tie and Bullet's choice is not reproduced (cast such rays)."""
+
+    distance: np.ndarray
+    body: np.ndarray
+    normal: np.ndarray
+    ambiguous: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Group:
+    """The P prisms with S sides each, as arrays (P, S) per side / (P,) per prism."""
+
+    corner: np.ndarray      # (P, S, 2) corner i; side i runs from corner i to corner i+1
+    along: np.ndarray       # (P, S, 2) unit direction of side i
+    width: np.ndarray       # (P, S) length of side i
+    normal: np.ndarray      # (P, S, 2) outward unit normal of side i
+    offset: np.ndarray      # (P, S) inside is normal . x <= offset
+    side_pad: np.ndarray    # (P, S) tolerance past side i's vertical edges (m, along it)
+    cap_pad: np.ndarray     # (P, S) tolerance of the caps past polygon edge i (m, outward)
+    z0: np.ndarray          # (P,)
+    z1: np.ndarray          # (P,)
+    height_pad: np.ndarray  # (P,) tolerance of the side walls past the top and bottom edges (m)
+    bottom: np.ndarray      # (P,) bool
+    body: np.ndarray        # (P,) int64
+    center: np.ndarray      # (P, 2) centroid of the corners
+    reach: np.ndarray       # (P,) radius round the centre holding every face, tolerances included
+    nx: np.ndarray          # (P, S) normal x, contiguous
+    ny: np.ndarray          # (P, S) normal y, contiguous
+    u_lo: np.ndarray        # (P, S) -side_pad: where side i's face begins, along it from corner i (m)
+    u_hi: np.ndarray        # (P, S) width + side_pad: where it ends
+    # Per sweep (``_at``): offset - normal . o (> 0: the sensor inside side i's half-plane) and where along side i
+    # the foot of the sensor's projection lies, (o - corner) . along; both (P, S).
+    room: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    u0: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+
+def _group_of(prisms: list[Prism]) -> _Group:
+    corner = np.stack([np.asarray(pr.ring, dtype=np.float64) for pr in prisms])       # (P, S, 2)
+    sides = corner.shape[1]
+    edge = np.roll(corner, -1, axis=1) - corner
+    width = np.hypot(edge[..., 0], edge[..., 1])
+    if np.any(width <= 0):
+        raise ValueError("PrismSet: a prism ring has a repeated corner")
+    along = edge / width[..., None]
+    normal = np.stack([along[..., 1], -along[..., 0]], axis=-1)                       # outward for CCW rings
+    offset = np.einsum("psk,psk->ps", normal, corner)
+    depth = offset[:, :, None] - np.einsum("psk,pqk->psq", normal, corner)           # (P, S, S) corner q inside side s
+    if np.any(depth < -1e-9 * (1.0 + np.abs(offset[:, :, None]))):
+        raise ValueError("PrismSet: a prism ring is not convex and counter-clockwise")
+    # Cap fan triangles (0, k, k+1), k = 1..S-2: polygon edge k lies in triangle k (opposite corner 0); edge 0 in
+    # triangle 1 (opposite corner 2); edge S-1 in triangle S-2 (opposite corner S-2).
+    opposite = np.zeros(sides, dtype=np.int64)
+    opposite[0] = 2 % sides
+    opposite[sides - 1] = sides - 2
+    cap_height = depth[:, np.arange(sides), opposite]                                 # (P, S)
+    z0 = np.array([pr.z0 for pr in prisms])
+    z1 = np.array([pr.z1 for pr in prisms])
+    if np.any(z1 <= z0):
+        raise ValueError("PrismSet: a prism's top is not above its bottom")
+    center = corner.mean(axis=1)
+    side_pad = EDGE_TOLERANCE * width          # both side triangles' heights over their vertical edges are w
+    cap_pad = EDGE_TOLERANCE * cap_height
+    corner_dist = np.hypot(*(corner - center[:, None, :]).transpose(2, 0, 1)).max(axis=1)
+    pad = np.maximum(side_pad.max(axis=1), cap_pad.max(axis=1))
+    return _Group(corner=corner, along=along, width=width, normal=normal, offset=offset, side_pad=side_pad,
+                  cap_pad=cap_pad, z0=z0, z1=z1, height_pad=EDGE_TOLERANCE * (z1 - z0),
+                  bottom=np.array([pr.bottom for pr in prisms]), body=np.array([pr.body for pr in prisms]),
+                  center=center, reach=(corner_dist + 2 * pad) * (1 + RADIUS_PAD) + 1e-9,
+                  nx=np.ascontiguousarray(normal[..., 0]), ny=np.ascontiguousarray(normal[..., 1]),
+                  u_lo=-side_pad, u_hi=width + side_pad)
+
+
+def _at(group: _Group, origin: np.ndarray) -> _Group:
+    """The group with its per-sweep arrays for a sensor at ``origin`` (3,)."""
+    return replace(group, room=group.offset - group.normal @ origin[:2],
+                   u0=((origin[:2] - group.corner) * group.along).sum(axis=-1))
+
+
+class PrismSet:
+    """All ray-visible prisms of a scene, grouped by side count, with ``cast`` for a LiDAR sweep."""
+
+    def __init__(self, prisms: Sequence[Prism]):
+        self.count = len(prisms)
+        by_sides: dict[int, list[Prism]] = {}
+        for prism in prisms:
+            ring = np.asarray(prism.ring)
+            if ring.ndim != 2 or ring.shape[1] != 2 or len(ring) < 3:
+                raise ValueError(f"PrismSet: a prism ring must be (n >= 3, 2), got {ring.shape}")
+            by_sides.setdefault(len(ring), []).append(prism)
+        self.groups = [_group_of(by_sides[s]) for s in sorted(by_sides)]
+
+    def cast(self, origin: np.ndarray, dirs: np.ndarray, max_range_m: float, rings: int) -> PrismHits:
+        """Closest prism hit of each ray from ``origin`` (3,) along unit ``dirs`` (R, 3) within ``max_range_m``.
+
+        ``rings``: rays come in azimuth-major columns of this many (the LiDAR's layout; it only makes the pair
+        search fast). Raises ValueError for a (near-)vertical ray (|d_xy| < STEEP_HORIZ)."""
+        origin = np.asarray(origin, dtype=np.float64)
+        dirs = np.asarray(dirs, dtype=np.float64)
+        n = len(dirs)
+        hits = PrismHits(np.full(n, np.inf), np.full(n, -1, dtype=np.int64), np.zeros((n, 3)), np.zeros(n, bool))
+        if n == 0 or self.count == 0:
+            return hits
+        sweep = _Sweep(origin, dirs, rings if n % rings == 0 else 1)
+        groups = [_at(group, origin) for group in self.groups]
+        # Prisms round the sensor first (inside foliage): their exits bound every ray's first hit, so the prisms
+        # beyond them need no look.
+        inside = [_inside(group, origin) for group in groups]
+        for group, enclosing in zip(groups, inside):
+            for k in np.flatnonzero(enclosing).tolist():
+                _exit_hits(group, k, origin, dirs, max_range_m, hits)
+        staged = []
+        for group, enclosing in zip(groups, inside):
+            window = sweep.windows(group, ~enclosing, hits.distance, max_range_m)
+            pair_prism, pair_ray, bound = sweep.pairs(group, window)
+            stage = np.searchsorted(np.array(STAGES_M), bound, side="right")
+            order = np.argsort(stage, kind="stable")
+            ends = np.cumsum(np.bincount(stage, minlength=len(STAGES_M)))
+            staged.append((group, pair_prism[order], pair_ray[order], bound[order], ends))
+        for k in range(len(STAGES_M)):
+            for group, pair_prism, pair_ray, bound, ends in staged:
+                begin, end = (ends[k - 1] if k else 0), ends[k]
+                if begin == end:
+                    continue
+                ray = pair_ray[begin:end]
+                # a hit at distance b along a ray lies b |d_xy| from the sensor horizontally
+                open_ray = hits.distance[ray] * sweep.horiz[ray] >= bound[begin:end] * (1 - 1e-9)
+                if open_ray.any():
+                    _face_hits(group, origin, dirs, pair_prism[begin:end][open_ray], ray[open_ray], max_range_m, hits)
+        return hits
+
+
+@dataclass(frozen=True)
+class _Windows:
+    """Candidate (ring, prism) entries (K,) of one group: ray ranges [start, stop) into the sweep's flat sorted
+    order (up to two ranges where the azimuth window wraps round +-pi)."""
+
+    prism: np.ndarray      # (K,)
+    start: np.ndarray      # (2, K)
+    stop: np.ndarray       # (2, K)
+
+
+class _Sweep:
+    """The rays of one sweep, per ring sorted by world azimuth, with each ring's range of slopes."""
+
+    def __init__(self, origin: np.ndarray, dirs: np.ndarray, rings: int):
+        n = len(dirs)
+        columns = n // rings
+        index = np.arange(n).reshape(columns, rings).T                      # (rings, C) ray index
+        dx, dy, dz = dirs[index, 0], dirs[index, 1], dirs[index, 2]
+        horiz = np.hypot(dx, dy)
+        if np.any(horiz < STEEP_HORIZ):
+            raise ValueError("PrismSet.cast: a ray is (nearly) vertical")
+        azimuth = np.arctan2(dy, dx)
+        order = np.argsort(azimuth, axis=1)
+        # ring r's sorted azimuths shifted by 8 r: one flat increasing array for all rings (> 2 pi apart)
+        self.flat_azimuth = (np.take_along_axis(azimuth, order, axis=1) + 8.0 * np.arange(rings)[:, None]).ravel()
+        self.flat_ray = np.take_along_axis(index, order, axis=1).ravel()
+        slope = dz / horiz
+        self.slope_lo = slope.min(axis=1)                                   # (rings,)
+        self.slope_hi = slope.max(axis=1)
+        self.horiz = np.hypot(dirs[:, 0], dirs[:, 1])                       # (R,) |d_xy| per ray
+        self.ux, self.uy = dirs[:, 0] / self.horiz, dirs[:, 1] / self.horiz  # (R,) horizontal unit direction
+        self.slope = dirs[:, 2] / self.horiz                                # (R,) dz / |d_xy|
+        self.horiz_max = float(horiz.max())
+        self.origin, self.rings, self.columns = origin, rings, columns
+
+    def windows(self, group: _Group, candidate: np.ndarray, best: np.ndarray, max_range_m: float) -> _Windows:
+        """(ring, prism) entries of the ``candidate`` (P,) bool prisms whose rays can reach the prism: the ray's
+        horizontal path within ``reach`` of the prism's centre (an azimuth window) while the ring's height range
+        there meets the prism's, and the prism not beyond every hit the ring already has (``best`` (R,), m along
+        each ray). A superset of the pairs that can hit; none is missed."""
+        o = self.origin
+        rel = group.center - o[:2]
+        dist = np.hypot(rel[:, 0], rel[:, 1])                               # (P,)
+        near = np.maximum(dist - group.reach, 0.0)
+        far = dist + group.reach
+        centre_az = np.arctan2(rel[:, 1], rel[:, 0])
+        # Azimuth window [centre_az + lo, centre_az + hi]: the reach circle's, or for a sensor within it the
+        # polygon's own angular extent (< pi from outside it), widened by what the edge tolerance adds.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            half = np.arcsin(np.minimum(group.reach / dist, 1.0)) + AZIMUTH_PAD_RAD
+        lo, hi = -half, half.copy()
+        close = np.flatnonzero((dist <= group.reach) & candidate)
+        if len(close):
+            lo[close], hi[close] = _polygon_extent(group, close, o, centre_az[close])
+        # z(s) = z_o + t s over s in [near, far], t in the ring's slope range, must meet [z0, z1] (+ tolerance)
+        t_lo, t_hi = self.slope_lo[:, None], self.slope_hi[:, None]           # (rings, 1)
+        z_min = o[2] + np.minimum(t_lo * near, t_lo * far)
+        z_max = o[2] + np.maximum(t_hi * near, t_hi * far)
+        ring_reach = (best[self.flat_ray] * self.horiz[self.flat_ray]).reshape(self.rings, self.columns).max(axis=1)
+        keep = ((z_min <= group.z1 + group.height_pad) & (z_max >= group.z0 - group.height_pad)
+                & (near <= max_range_m * self.horiz_max) & (near <= ring_reach[:, None] * (1 + 1e-9)) & candidate)
+        ring_k, prism_k = np.nonzero(keep)                                  # (K,) each
+        a0 = centre_az[prism_k] + lo[prism_k]
+        a1 = centre_az[prism_k] + hi[prism_k]
+        whole = a1 - a0 >= 2 * math.pi
+        shift = 8.0 * ring_k
+        ring_start = ring_k * self.columns
+        ring_stop = ring_start + self.columns
+        search = self.flat_azimuth.searchsorted
+        # Main range within [-pi, pi]; the part of the window that wrapped round (below -pi it continues from +pi
+        # down, beyond +pi from -pi up; shorter than 2 pi, so at most one side wraps).
+        main_start = np.where(whole, ring_start, search(np.maximum(a0, -math.pi) + shift, "left"))
+        main_stop = np.where(whole, ring_stop, search(np.minimum(a1, math.pi) + shift, "right"))
+        wrap_low, wrap_high = ~whole & (a0 < -math.pi), ~whole & (a1 > math.pi)
+        wrap_start = np.where(wrap_low, search(a0 + 2 * math.pi + shift, "left"), ring_start)
+        wrap_stop = np.where(wrap_low, ring_stop,
+                             np.where(wrap_high, search(a1 - 2 * math.pi + shift, "right"), ring_start))
+        return _Windows(prism=prism_k, start=np.stack([main_start, wrap_start]),
+                        stop=np.stack([np.maximum(main_stop, main_start), np.maximum(wrap_stop, wrap_start)]))
+
+    def pairs(self, group: _Group, window: _Windows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The (prism, ray) pairs (M,) of the windows that can meet, and per pair a lower bound (m, horizontal from
+        the sensor) of where the ray can first cross a face of the prism: where its horizontal path enters the
+        ``reach`` circle."""
+        starts = window.start.ravel()
+        counts = window.stop.ravel() - starts
+        total = int(counts.sum())
+        if total == 0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+        # flat positions start .. stop - 1 of every range, without a Python loop
+        position = np.arange(total) + np.repeat(starts - (np.cumsum(counts) - counts), counts)
+        ray = self.flat_ray[position]
+        k = np.repeat(np.tile(window.prism, 2), counts)
+        o = self.origin
+        rel = group.center - o[:2]                                          # (P, 2)
+        rel2 = (rel * rel).sum(axis=1)
+        proj = rel[k, 0] * self.ux[ray] + rel[k, 1] * self.uy[ray]          # along the horizontal path
+        perp2 = rel2[k] - proj * proj
+        chord2 = group.reach[k] ** 2 - perp2
+        half = np.sqrt(np.maximum(chord2, 0.0))
+        s_in = np.maximum(proj - half, 0.0)
+        s_out = proj + half
+        slope = self.slope[ray]
+        z_a, z_b = o[2] + slope * s_in, o[2] + slope * s_out
+        pad = group.height_pad[k]
+        keep = ((chord2 >= 0) & (s_out >= 0) & (np.minimum(z_a, z_b) <= group.z1[k] + pad)
+                & (np.maximum(z_a, z_b) >= group.z0[k] - pad))
+        bound = s_in
+        return k[keep], ray[keep], bound[keep]
+
+
+def _polygon_extent(group: _Group, rows: np.ndarray, origin: np.ndarray, centre_az: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Azimuth window (lo, hi) (K,), relative to ``centre_az``, holding prisms ``rows`` (K,) of the group as seen
+    from ``origin``, tolerances included; (-pi, pi) where the sensor is inside the footprint or too close to it.
+
+    From outside a convex polygon its corners span its angular extent (< pi, the centre's direction inside it);
+    a face grown by the tolerance pad stays within pad of the polygon, so within asin(pad / gap) of that extent,
+    gap being a lower bound of the sensor's distance to the polygon (the largest half-plane violation)."""
+    rel = group.corner[rows] - origin[:2]                                  # (K, S, 2)
+    angle = np.arctan2(rel[..., 1], rel[..., 0]) - centre_az[:, None]
+    angle = (angle + math.pi) % (2 * math.pi) - math.pi
+    gap = (-group.room[rows]).max(axis=1)
+    pad = 2.0 * np.maximum(group.side_pad[rows].max(axis=1), group.cap_pad[rows].max(axis=1))
+    far_enough = gap > 4.0 * pad
+    with np.errstate(divide="ignore", invalid="ignore"):
+        widen = np.arcsin(np.minimum(pad / gap, 1.0)) + AZIMUTH_PAD_RAD
+    lo = np.where(far_enough, angle.min(axis=1) - widen, -math.pi)
+    hi = np.where(far_enough, angle.max(axis=1) + widen, math.pi)
+    return lo, hi
+
+
+def _inside(group: _Group, origin: np.ndarray) -> np.ndarray:
+    """(P,) bool: the sensor is strictly inside the prism (inside every side wall, between bottom and top)."""
+    return np.all(group.room > 0, axis=1) & (group.z0 < origin[2]) & (origin[2] < group.z1)
+
+
+def _exit_hits(group: _Group, k: int, origin: np.ndarray, dirs: np.ndarray, max_range_m: float,
+               hits: PrismHits) -> None:
+    """Hits of every ray on prism ``k`` of the group, which holds the sensor (``_inside``): where it leaves. From
+    inside a convex prism the first face crossed is the nearest wall or cap plane the ray heads for (a slab exit);
+    Bullet's edge tolerance cannot make another face nearer (at an edge the faces' crossings coincide). Leaving
+    through an open bottom meets the ground, not the prism."""
+    normal = group.normal[k]                                               # (S, 2)
+    room = group.room[k]                                                   # (S,) > 0 inside
+    den = dirs[:, :2] @ normal.T                                           # (R, S)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(den > 0, room / den, np.inf)
+        j = t.argmin(axis=1)
+        t_side = t[np.arange(len(dirs)), j]
+        dz = dirs[:, 2]
+        t_top = np.where(dz > 0, (group.z1[k] - origin[2]) / dz, np.inf)
+        t_bottom = np.where(dz < 0, (group.z0[k] - origin[2]) / dz, np.inf)
+    t_cap = np.minimum(t_top, t_bottom)
+    on_cap = t_cap < t_side
+    t_hit = np.minimum(t_side, t_cap)
+    through_bottom = on_cap & (t_bottom < t_top)
+    valid = (t_hit < max_range_m) & (t_hit < hits.distance) & ~(through_bottom & ~group.bottom[k])
+    ray = np.flatnonzero(valid)
+    hits.distance[ray] = t_hit[ray]
+    hits.body[ray] = group.body[k]
+    cap = on_cap[ray]
+    hits.normal[ray, 0] = np.where(cap, 0.0, normal[j[ray], 0])
+    hits.normal[ray, 1] = np.where(cap, 0.0, normal[j[ray], 1])
+    hits.normal[ray, 2] = np.where(cap, 1.0, 0.0)
+    hits.ambiguous[ray] = through_bottom[ray]
+
+
+def _face_hits(group: _Group, origin: np.ndarray, dirs: np.ndarray, pair_prism: np.ndarray, pair_ray: np.ndarray,
+               max_range_m: float, hits: PrismHits) -> None:
+    """Bullet's triangle test (module docstring) for the pairs (M,), face by face; updates ``hits`` in place where a
+    pair's closest crossing is nearer than the ray's hit so far."""
+    pk = pair_prism
+    dx, dy, dz = dirs[pair_ray, 0][:, None], dirs[pair_ray, 1][:, None], dirs[pair_ray, 2]
+    oz = origin[2]
+    # Side wall i: its plane normal . x = offset is crossed at t = room / den, room = offset - normal . o,
+    # den = normal . d; there the point lies u = u0 + t (along . d) along the side from corner i, along = (-n_y, n_x).
+    nx, ny = group.nx[pk], group.ny[pk]                                    # (M, S)
+    den = nx * dx
+    den += ny * dy
+    slide = nx * dy
+    slide -= ny * dx
+    room = group.room[pk]
+    with np.errstate(divide="ignore", invalid="ignore"):       # den = 0: parallel to the wall, t = +-inf or nan
+        t = room / den
+        u = t * slide
+        u += group.u0[pk]
+        # the crossing's height within the walls' (padded) z range, as a range of t per pair
+        z_pad = group.height_pad[pk]
+        t_a = (group.z0[pk] - z_pad - oz) / dz
+        t_b = (group.z1[pk] + z_pad - oz) / dz
+    flat = dz == 0
+    level = (group.z0[pk] - z_pad <= oz) & (oz <= group.z1[pk] + z_pad)
+    t_lo = np.where(flat, np.where(level, 0.0, np.inf), np.maximum(np.minimum(t_a, t_b), 0.0))
+    t_hi = np.where(flat, max_range_m, np.minimum(np.maximum(t_a, t_b), max_range_m))
+    ok = (t > t_lo[:, None]) & (t < t_hi[:, None]) & (u >= group.u_lo[pk]) & (u <= group.u_hi[pk])
+    t_side = np.where(ok, t, np.inf)
+    j = t_side.argmin(axis=1)
+    rows = np.arange(len(pk))
+    t_best = t_side[rows, j]
+    # Caps: the plane z = z1 (z0) is crossed at t; the point is on the cap if within cap_pad of every edge's line:
+    # normal . p - offset = t den - room.
+    on_cap = np.zeros(len(pk), dtype=bool)
+    on_bottom = np.zeros(len(pk), dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for z_plane, is_bottom in ((group.z1, False), (group.z0, True)):
+            t_cap = (z_plane[pk] - oz) / dz
+            ok_cap = (t_cap > 0) & (t_cap < max_range_m) & (t_cap < t_best)
+            if is_bottom:
+                ok_cap &= group.bottom[pk]
+            cand = np.flatnonzero(ok_cap)
+            if len(cand) == 0:
+                continue
+            within = np.all(t_cap[cand, None] * den[cand] - room[cand] <= group.cap_pad[pk[cand]], axis=1)
+            cand = cand[within]
+            t_best[cand] = t_cap[cand]
+            on_cap[cand] = True
+            on_bottom[cand] = is_bottom
+    found = np.flatnonzero(t_best < np.inf)
+    if len(found) == 0:
+        return
+    ray, t_found = pair_ray[found], t_best[found]
+    # Closest pair per ray: order by (ray, distance), keep each ray's first, then only where it beats the hit so far.
+    order = np.lexsort((t_found, ray))
+    found, ray, t_found = found[order], ray[order], t_found[order]
+    first = np.ones(len(ray), dtype=bool)
+    first[1:] = ray[1:] != ray[:-1]
+    found, ray, t_found = found[first], ray[first], t_found[first]
+    closer = t_found < hits.distance[ray]
+    found, ray, t_found = found[closer], ray[closer], t_found[closer]
+    hits.distance[ray] = t_found
+    hits.body[ray] = group.body[pk[found]]
+    cap = on_cap[found]
+    face = j[found]
+    hits.normal[ray, 0] = np.where(cap, 0.0, nx[found, face])
+    hits.normal[ray, 1] = np.where(cap, 0.0, ny[found, face])
+    hits.normal[ray, 2] = np.where(cap, 1.0, 0.0)
+    hits.ambiguous[ray] = on_bottom[found]
