@@ -175,8 +175,6 @@ class Lidar:
         rotation = quat_to_matrix(body_quat)
         origin = np.asarray(body_pos, dtype=np.float64) + rotation @ self.sensor_offset_body
         dirs_world = self.directions_body @ rotation.T
-        ray_to = origin + dirs_world * cfg.max_range_m
-        ray_from = np.ascontiguousarray(np.broadcast_to(origin, ray_to.shape))
 
         # pybullet returns ~100k small tuples per scan; each allocation burst triggers Python's cyclic garbage
         # collector (the tuples are GC-tracked though they hold no cycles). Pausing it during the cast cuts the
@@ -188,7 +186,8 @@ class Lidar:
             if answered is not None:
                 body_ids, link_ids, fraction, normals = answered
             elif self.occupancy is None:
-                body_ids, link_ids, fraction, normals = self._cast(ray_from, ray_to)
+                ray_from = np.ascontiguousarray(np.broadcast_to(origin, dirs_world.shape))
+                body_ids, link_ids, fraction, normals = self._cast(ray_from, origin + dirs_world * cfg.max_range_m)
                 self.last_cast_count = self.ray_count
             else:
                 body_ids, link_ids, fraction, normals = self._cast_culled(origin, dirs_world)

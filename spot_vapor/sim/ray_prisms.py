@@ -48,6 +48,9 @@ STEEP_HORIZ = 1e-3
 # Pairs are processed in stages by a lower bound of the horizontal distance at which the ray can first meet the
 # prism (m, stage upper bounds): a ray that hit something in an earlier stage nearer than that bound skips the pair.
 STAGES_M = (0.3, 0.6, 1.0, 1.5, 2.5, 4.0, 7.0, 12.0, math.inf)
+# Consecutive stages of one group are tested together until they hold this many pairs: a call costs ~0.1 ms
+# whatever its size, more than the pruning saves on a few hundred pairs.
+MIN_BATCH_PAIRS = 2048
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,8 @@ class _Group:
     ny: np.ndarray          # (P, S) normal y, contiguous
     u_lo: np.ndarray        # (P, S) -side_pad: where side i's face begins, along it from corner i (m)
     u_hi: np.ndarray        # (P, S) width + side_pad: where it ends
+    regular: np.ndarray     # (P,) bool: a regular polygon (corners on a circle at equal angle steps)
+    theta0: np.ndarray      # (P,) angle of corner 0 seen from the centre (rad)
     # Per sweep (``_at``): offset - normal . o (> 0: the sensor inside side i's half-plane) and where along side i
     # the foot of the sensor's projection lies, (o - corner) . along; both (P, S).
     room: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
@@ -138,14 +143,19 @@ def _group_of(prisms: list[Prism]) -> _Group:
     center = corner.mean(axis=1)
     side_pad = EDGE_TOLERANCE * width          # both side triangles' heights over their vertical edges are w
     cap_pad = EDGE_TOLERANCE * cap_height
-    corner_dist = np.hypot(*(corner - center[:, None, :]).transpose(2, 0, 1)).max(axis=1)
+    spoke = corner - center[:, None, :]
+    corner_dist = np.hypot(spoke[..., 0], spoke[..., 1]).max(axis=1)
+    corner_angle = np.arctan2(spoke[..., 1], spoke[..., 0])                           # (P, S)
+    step = (np.diff(corner_angle, axis=1, append=corner_angle[:, :1]) - 2 * math.pi / sides) % (2 * math.pi)
+    regular = ((np.hypot(spoke[..., 0], spoke[..., 1]).min(axis=1) > corner_dist * (1 - 1e-9))
+               & np.all(np.minimum(step, 2 * math.pi - step) < 1e-9, axis=1))
     pad = np.maximum(side_pad.max(axis=1), cap_pad.max(axis=1))
     return _Group(corner=corner, along=along, width=width, normal=normal, offset=offset, side_pad=side_pad,
                   cap_pad=cap_pad, z0=z0, z1=z1, height_pad=EDGE_TOLERANCE * (z1 - z0),
                   bottom=np.array([pr.bottom for pr in prisms]), body=np.array([pr.body for pr in prisms]),
                   center=center, reach=(corner_dist + 2 * pad) * (1 + RADIUS_PAD) + 1e-9,
                   nx=np.ascontiguousarray(normal[..., 0]), ny=np.ascontiguousarray(normal[..., 1]),
-                  u_lo=-side_pad, u_hi=width + side_pad)
+                  u_lo=-side_pad, u_hi=width + side_pad, regular=regular, theta0=corner_angle[:, 0])
 
 
 def _at(group: _Group, origin: np.ndarray) -> _Group:
@@ -189,22 +199,34 @@ class PrismSet:
         staged = []
         for group, enclosing in zip(groups, inside):
             window = sweep.windows(group, ~enclosing, hits.distance, max_range_m)
-            pair_prism, pair_ray, bound = sweep.pairs(group, window)
+            pair_prism, pair_ray, bound, quick = sweep.pairs(group, window)
             stage = np.searchsorted(np.array(STAGES_M), bound, side="right")
             order = np.argsort(stage, kind="stable")
             ends = np.cumsum(np.bincount(stage, minlength=len(STAGES_M)))
-            staged.append((group, pair_prism[order], pair_ray[order], bound[order], ends))
+            staged.append((group, pair_prism[order], pair_ray[order], bound[order], quick[order], _batch_ends(ends)))
         for k in range(len(STAGES_M)):
-            for group, pair_prism, pair_ray, bound, ends in staged:
-                begin, end = (ends[k - 1] if k else 0), ends[k]
-                if begin == end:
+            for group, pair_prism, pair_ray, bound, quick, batches in staged:
+                if k not in batches:
                     continue
+                begin, end = batches[k]
                 ray = pair_ray[begin:end]
                 # a hit at distance b along a ray lies b |d_xy| from the sensor horizontally
-                open_ray = hits.distance[ray] * sweep.horiz[ray] >= bound[begin:end] * (1 - 1e-9)
-                if open_ray.any():
-                    _face_hits(group, origin, dirs, pair_prism[begin:end][open_ray], ray[open_ray], max_range_m, hits)
+                open_ray = np.flatnonzero(hits.distance[ray] * sweep.horiz[ray] >= bound[begin:end] * (1 - 1e-9))
+                if len(open_ray):
+                    _face_hits(group, sweep, dirs, pair_prism[begin:end][open_ray], ray[open_ray],
+                               quick[begin:end][open_ray], max_range_m, hits)
         return hits
+
+
+def _batch_ends(ends: np.ndarray) -> dict[int, tuple[int, int]]:
+    """Batches of consecutive stages from the stages' cumulative pair counts ``ends`` (stages,): {last stage of a
+    batch: (first pair, end pair)}, each batch holding at least MIN_BATCH_PAIRS pairs except the last."""
+    batches, begin = {}, 0
+    for k, end in enumerate(ends.tolist()):
+        if end - begin >= MIN_BATCH_PAIRS or (k == len(ends) - 1 and end > begin):
+            batches[k] = (begin, end)
+            begin = end
+    return batches
 
 
 @dataclass(frozen=True)
@@ -229,7 +251,12 @@ class _Sweep:
         if np.any(horiz < STEEP_HORIZ):
             raise ValueError("PrismSet.cast: a ray is (nearly) vertical")
         azimuth = np.arctan2(dy, dx)
-        order = np.argsort(azimuth, axis=1)
+        # A ring's azimuths grow with the column, cyclically (unless the sensor is tilted far beyond anything a
+        # walking robot does): rolling each ring to start at its smallest sorts it; sort if that fails.
+        start = azimuth.argmin(axis=1)
+        order = (start[:, None] + np.arange(columns)) % columns
+        if np.any(np.diff(np.take_along_axis(azimuth, order, axis=1), axis=1) < 0):
+            order = np.argsort(azimuth, axis=1)
         # ring r's sorted azimuths shifted by 8 r: one flat increasing array for all rings (> 2 pi apart)
         self.flat_azimuth = (np.take_along_axis(azimuth, order, axis=1) + 8.0 * np.arange(rings)[:, None]).ravel()
         self.flat_ray = np.take_along_axis(index, order, axis=1).ravel()
@@ -287,15 +314,16 @@ class _Sweep:
         return _Windows(prism=prism_k, start=np.stack([main_start, wrap_start]),
                         stop=np.stack([np.maximum(main_stop, main_start), np.maximum(wrap_stop, wrap_start)]))
 
-    def pairs(self, group: _Group, window: _Windows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The (prism, ray) pairs (M,) of the windows that can meet, and per pair a lower bound (m, horizontal from
-        the sensor) of where the ray can first cross a face of the prism: where its horizontal path enters the
-        ``reach`` circle."""
+    def pairs(self, group: _Group, window: _Windows) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The (prism, ray) pairs (M,) of the windows that can meet; per pair a lower bound (m, horizontal from the
+        sensor) of where the ray can first cross a face of the prism (where its horizontal path enters the
+        ``reach`` circle) and whether the side-wall shortcut applies (``_regular_side_hits``): a regular prism,
+        the sensor outside its reach circle, the ray strictly between bottom and top all across it."""
         starts = window.start.ravel()
         counts = window.stop.ravel() - starts
         total = int(counts.sum())
         if total == 0:
-            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, bool)
         # flat positions start .. stop - 1 of every range, without a Python loop
         position = np.arange(total) + np.repeat(starts - (np.cumsum(counts) - counts), counts)
         ray = self.flat_ray[position]
@@ -312,10 +340,11 @@ class _Sweep:
         slope = self.slope[ray]
         z_a, z_b = o[2] + slope * s_in, o[2] + slope * s_out
         pad = group.height_pad[k]
-        keep = ((chord2 >= 0) & (s_out >= 0) & (np.minimum(z_a, z_b) <= group.z1[k] + pad)
-                & (np.maximum(z_a, z_b) >= group.z0[k] - pad))
-        bound = s_in
-        return k[keep], ray[keep], bound[keep]
+        z_lo, z_hi = np.minimum(z_a, z_b), np.maximum(z_a, z_b)
+        keep = (chord2 >= 0) & (s_out >= 0) & (z_lo <= group.z1[k] + pad) & (z_hi >= group.z0[k] - pad)
+        quick = (group.regular[k] & (rel2[k] > group.reach[k] ** 2)
+                 & (z_lo > group.z0[k] + pad) & (z_hi < group.z1[k] - pad))
+        return k[keep], ray[keep], s_in[keep], quick[keep]
 
 
 def _polygon_extent(group: _Group, rows: np.ndarray, origin: np.ndarray, centre_az: np.ndarray
@@ -375,11 +404,77 @@ def _exit_hits(group: _Group, k: int, origin: np.ndarray, dirs: np.ndarray, max_
     hits.ambiguous[ray] = through_bottom[ray]
 
 
-def _face_hits(group: _Group, origin: np.ndarray, dirs: np.ndarray, pair_prism: np.ndarray, pair_ray: np.ndarray,
-               max_range_m: float, hits: PrismHits) -> None:
-    """Bullet's triangle test (module docstring) for the pairs (M,), face by face; updates ``hits`` in place where a
-    pair's closest crossing is nearer than the ray's hit so far."""
-    pk = pair_prism
+def _face_hits(group: _Group, sweep: "_Sweep", dirs: np.ndarray, pair_prism: np.ndarray, pair_ray: np.ndarray,
+               quick: np.ndarray, max_range_m: float, hits: PrismHits) -> None:
+    """Bullet's triangle test (module docstring) for the pairs (M,); updates ``hits`` in place where a pair's
+    closest crossing is nearer than the ray's hit so far. ``quick`` (M,) pairs take ``_regular_side_hits``."""
+    parts = []
+    fast = np.flatnonzero(quick)
+    if len(fast):
+        parts.append((fast, *_regular_side_hits(group, sweep, dirs, pair_prism[fast], pair_ray[fast], max_range_m)))
+    slow = np.flatnonzero(~quick) if len(fast) else np.arange(len(pair_ray))
+    if len(slow):
+        parts.append((slow, *_all_face_hits(group, sweep.origin, dirs, pair_prism[slow], pair_ray[slow],
+                                            max_range_m)))
+    for rows, t_best, normal_x, normal_y, on_cap, on_bottom in parts:
+        found = np.flatnonzero(t_best < hits.distance[pair_ray[rows]])
+        if len(found) == 0:
+            continue
+        ray, t_found = pair_ray[rows[found]], t_best[found]
+        # Closest pair per ray: the per-ray minimum, then the pairs that attain it (one of them where several
+        # do: fancy assignment keeps the last, the same one for every field).
+        nearest = hits.distance.copy()
+        np.minimum.at(nearest, ray, t_found)
+        win = np.flatnonzero(t_found == nearest[ray])
+        ray, found = ray[win], found[win]
+        hits.distance[ray] = t_found[win]
+        hits.body[ray] = group.body[pair_prism[rows[found]]]
+        cap = on_cap[found]
+        hits.normal[ray, 0] = np.where(cap, 0.0, normal_x[found])
+        hits.normal[ray, 1] = np.where(cap, 0.0, normal_y[found])
+        hits.normal[ray, 2] = np.where(cap, 1.0, 0.0)
+        hits.ambiguous[ray] = on_bottom[found]
+
+
+def _regular_side_hits(group: _Group, sweep: "_Sweep", dirs: np.ndarray, pk: np.ndarray, pair_ray: np.ndarray,
+                       max_range_m: float):
+    """``_all_face_hits`` for pairs whose ray stays strictly between the prism's bottom and top while within its
+    reach, from outside it, on a regular polygon: only side walls can be hit, and only the three round the
+    sector where the ray's horizontal path first reaches the circumcircle (or, missing it, comes closest).
+
+    Why three suffice: entering the circle over the cap beyond side k, the path can meet the polygon only through
+    side k or within the tolerance of its end corners k, k+1, i.e. on sides k-1, k, k+1; a path missing the circle
+    passes nearest to corner k or k+1."""
+    sides = group.nx.shape[1]
+    o = sweep.origin
+    ux, uy = sweep.ux[pair_ray], sweep.uy[pair_ray]
+    rel_x, rel_y = group.center[pk, 0] - o[0], group.center[pk, 1] - o[1]
+    proj = rel_x * ux + rel_y * uy
+    circum2 = (group.corner[pk, 0, 0] - group.center[pk, 0]) ** 2 + (group.corner[pk, 0, 1] - group.center[pk, 1]) ** 2
+    half = np.sqrt(np.maximum(circum2 - (rel_x * rel_x + rel_y * rel_y - proj * proj), 0.0))
+    s_first = proj - half                                                  # > 0: the sensor is outside the circle
+    angle = np.arctan2(s_first * uy - rel_y, s_first * ux - rel_x) - group.theta0[pk]
+    sector = np.floor(angle * (sides / (2 * math.pi))).astype(np.int64) % sides
+    face = (sector[:, None] + np.array([-1, 0, 1])) % sides                # (M, 3)
+    row = pk[:, None]
+    nx, ny = group.nx[row, face], group.ny[row, face]
+    dx, dy = dirs[pair_ray, 0][:, None], dirs[pair_ray, 1][:, None]
+    den = nx * dx + ny * dy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = group.room[row, face] / den
+        u = group.u0[row, face] + t * (nx * dy - ny * dx)
+    ok = (t > 0) & (t < max_range_m) & (u >= group.u_lo[row, face]) & (u <= group.u_hi[row, face])
+    t_side = np.where(ok, t, np.inf)
+    j = t_side.argmin(axis=1)
+    rows = np.arange(len(pk))
+    no = np.zeros(len(pk), dtype=bool)
+    return t_side[rows, j], nx[rows, j], ny[rows, j], no, no
+
+
+def _all_face_hits(group: _Group, origin: np.ndarray, dirs: np.ndarray, pk: np.ndarray, pair_ray: np.ndarray,
+                   max_range_m: float):
+    """Bullet's test on every face of the pairs' prisms: per pair (M,) the closest crossing (inf: none), the face's
+    normal x, y, whether it is a cap and whether the bottom cap."""
     dx, dy, dz = dirs[pair_ray, 0][:, None], dirs[pair_ray, 1][:, None], dirs[pair_ray, 2]
     oz = origin[2]
     # Side wall i: its plane normal . x = offset is crossed at t = room / den, room = offset - normal . o,
@@ -425,23 +520,4 @@ def _face_hits(group: _Group, origin: np.ndarray, dirs: np.ndarray, pair_prism: 
             t_best[cand] = t_cap[cand]
             on_cap[cand] = True
             on_bottom[cand] = is_bottom
-    found = np.flatnonzero(t_best < np.inf)
-    if len(found) == 0:
-        return
-    ray, t_found = pair_ray[found], t_best[found]
-    # Closest pair per ray: order by (ray, distance), keep each ray's first, then only where it beats the hit so far.
-    order = np.lexsort((t_found, ray))
-    found, ray, t_found = found[order], ray[order], t_found[order]
-    first = np.ones(len(ray), dtype=bool)
-    first[1:] = ray[1:] != ray[:-1]
-    found, ray, t_found = found[first], ray[first], t_found[first]
-    closer = t_found < hits.distance[ray]
-    found, ray, t_found = found[closer], ray[closer], t_found[closer]
-    hits.distance[ray] = t_found
-    hits.body[ray] = group.body[pk[found]]
-    cap = on_cap[found]
-    face = j[found]
-    hits.normal[ray, 0] = np.where(cap, 0.0, nx[found, face])
-    hits.normal[ray, 1] = np.where(cap, 0.0, ny[found, face])
-    hits.normal[ray, 2] = np.where(cap, 1.0, 0.0)
-    hits.ambiguous[ray] = on_bottom[found]
+    return t_best, nx[rows, j], ny[rows, j], on_cap, on_bottom
