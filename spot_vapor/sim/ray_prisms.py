@@ -240,7 +240,12 @@ class _Windows:
 
 
 class _Sweep:
-    """The rays of one sweep, per ring sorted by world azimuth, with each ring's range of slopes."""
+    """The rays of one sweep by ring, with each ring's azimuth layout and range of slopes.
+
+    Ray (column j, ring r) points at world azimuth base_r + j 2 pi / C + e, |e| <= spread_r: the columns step
+    evenly counter-clockwise in the body frame, and a level-ish sensor keeps them nearly even in the world
+    (spread_r is ~1e-15 level, a few hundredths of a degree tilted by 1 deg). Rays whose azimuth lies in a window
+    are then found by arithmetic on column indices, padded by the spread."""
 
     def __init__(self, origin: np.ndarray, dirs: np.ndarray, rings: int):
         n = len(dirs)
@@ -251,15 +256,11 @@ class _Sweep:
         if np.any(horiz < STEEP_HORIZ):
             raise ValueError("PrismSet.cast: a ray is (nearly) vertical")
         azimuth = np.arctan2(dy, dx)
-        # A ring's azimuths grow with the column, cyclically (unless the sensor is tilted far beyond anything a
-        # walking robot does): rolling each ring to start at its smallest sorts it; sort if that fails.
-        start = azimuth.argmin(axis=1)
-        order = (start[:, None] + np.arange(columns)) % columns
-        if np.any(np.diff(np.take_along_axis(azimuth, order, axis=1), axis=1) < 0):
-            order = np.argsort(azimuth, axis=1)
-        # ring r's sorted azimuths shifted by 8 r: one flat increasing array for all rings (> 2 pi apart)
-        self.flat_azimuth = (np.take_along_axis(azimuth, order, axis=1) + 8.0 * np.arange(rings)[:, None]).ravel()
-        self.flat_ray = np.take_along_axis(index, order, axis=1).ravel()
+        self.step = 2 * math.pi / columns
+        self.base = azimuth[:, 0].copy()                                    # (rings,)
+        drift = (azimuth - self.base[:, None] - np.arange(columns) * self.step + math.pi) % (2 * math.pi) - math.pi
+        self.spread = np.abs(drift).max(axis=1) + 1e-9                      # (rings,) rad
+        self.flat_ray = index.ravel()                                       # flat position r C + j -> ray index
         slope = dz / horiz
         self.slope_lo = slope.min(axis=1)                                   # (rings,)
         self.slope_hi = slope.max(axis=1)
@@ -296,23 +297,23 @@ class _Sweep:
         keep = ((z_min <= group.z1 + group.height_pad) & (z_max >= group.z0 - group.height_pad)
                 & (near <= max_range_m * self.horiz_max) & (near <= ring_reach[:, None] * (1 + 1e-9)) & candidate)
         ring_k, prism_k = np.nonzero(keep)                                  # (K,) each
-        a0 = centre_az[prism_k] + lo[prism_k]
-        a1 = centre_az[prism_k] + hi[prism_k]
-        whole = a1 - a0 >= 2 * math.pi
-        shift = 8.0 * ring_k
-        ring_start = ring_k * self.columns
-        ring_stop = ring_start + self.columns
-        search = self.flat_azimuth.searchsorted
-        # Main range within [-pi, pi]; the part of the window that wrapped round (below -pi it continues from +pi
-        # down, beyond +pi from -pi up; shorter than 2 pi, so at most one side wraps).
-        main_start = np.where(whole, ring_start, search(np.maximum(a0, -math.pi) + shift, "left"))
-        main_stop = np.where(whole, ring_stop, search(np.minimum(a1, math.pi) + shift, "right"))
-        wrap_low, wrap_high = ~whole & (a0 < -math.pi), ~whole & (a1 > math.pi)
-        wrap_start = np.where(wrap_low, search(a0 + 2 * math.pi + shift, "left"), ring_start)
-        wrap_stop = np.where(wrap_low, ring_stop,
-                             np.where(wrap_high, search(a1 - 2 * math.pi + shift, "right"), ring_start))
-        return _Windows(prism=prism_k, start=np.stack([main_start, wrap_start]),
-                        stop=np.stack([np.maximum(main_stop, main_start), np.maximum(wrap_stop, wrap_start)]))
+        # Columns of ring r whose azimuth can lie in [a0, a1]: j step in [a0 - base_r - spread_r, a1 - base_r +
+        # spread_r] (mod 2 pi), rounded outwards; as a main range within the ring and the part that wrapped past
+        # its last column.
+        a0 = centre_az[prism_k] + lo[prism_k] - self.base[ring_k] - self.spread[ring_k]
+        a1 = centre_az[prism_k] + hi[prism_k] - self.base[ring_k] + self.spread[ring_k]
+        c = self.columns
+        first = np.floor(a0 / self.step).astype(np.int64)
+        span = np.ceil(a1 / self.step).astype(np.int64) - first + 1         # columns first .. last
+        whole = (span >= c) | (self.spread[ring_k] > math.pi / 8)
+        span = np.where(whole, c, span)
+        first = np.where(whole, 0, first % c)
+        ring_start = ring_k * c
+        main_start = ring_start + first
+        main_stop = ring_start + np.minimum(first + span, c)
+        wrap_start = ring_start
+        wrap_stop = ring_start + np.maximum(first + span - c, 0)
+        return _Windows(prism=prism_k, start=np.stack([main_start, wrap_start]), stop=np.stack([main_stop, wrap_stop]))
 
     def pairs(self, group: _Group, window: _Windows) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The (prism, ray) pairs (M,) of the windows that can meet; per pair a lower bound (m, horizontal from the
