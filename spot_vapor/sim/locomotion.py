@@ -140,6 +140,10 @@ class TrotGait:
         self.nominal = {leg: np.array([0.0, spot_model.leg_signs(leg)[1] * spot_model.HIP_Y_OUT, foot_z])
                         for leg in LEGS}
         self.targets = self.stand_pose()
+        # the same values as floats, for the per-tick arithmetic in step()
+        self.foot_body_xy = {leg: (float((self.hips[leg] + self.nominal[leg])[0]),
+                                   float((self.hips[leg] + self.nominal[leg])[1])) for leg in LEGS}
+        self.nominal_xyz = {leg: tuple(float(v) for v in self.nominal[leg]) for leg in LEGS}
 
     def stand_pose(self) -> np.ndarray:
         return np.concatenate([spot_model.leg_ik(leg, self.nominal[leg]) for leg in LEGS])
@@ -158,33 +162,35 @@ class TrotGait:
         # Stride from the measured velocity, a little short of it and never beyond the setpoint: the stance feet
         # then never push the body (that would be a positive feedback loop); the base drive does, and what holds
         # the body back (vegetation, a tree) also shortens the strides.
-        gait_vel = STRIDE_FRACTION * np.asarray(body_vel, dtype=float)
-        for k in range(3):
-            limit = abs(setpoint[k])
-            gait_vel[k] = min(max(gait_vel[k], -limit), limit)
+        # Per-leg arithmetic in Python floats: the same IEEE operations as on (2,)/(3,) numpy arrays, without their
+        # per-call overhead (this runs 4 times per controller tick).
+        gait_vel = [min(max(STRIDE_FRACTION * float(body_vel[k]), -abs(setpoint[k])), abs(setpoint[k]))
+                    for k in range(3)]
         targets = []
-        for i, leg in enumerate(LEGS):
-            hip = self.hips[leg]
-            foot_body = hip + self.nominal[leg]
+        for leg in LEGS:
+            foot_x, foot_y = self.foot_body_xy[leg]
             # foot velocity relative to the ground = body velocity + w x r
-            v_foot = np.array([gait_vel[0] - gait_vel[2] * foot_body[1], gait_vel[1] + gait_vel[2] * foot_body[0]])
-            stride = v_foot * stance_time
-            n = float(np.hypot(*stride))
+            stride_x = (gait_vel[0] - gait_vel[2] * foot_y) * stance_time
+            stride_y = (gait_vel[1] + gait_vel[2] * foot_x) * stance_time
+            n = float(np.hypot(stride_x, stride_y))
             if n > prm.max_stride_m:
-                stride *= prm.max_stride_m / n
+                stride_x *= prm.max_stride_m / n
+                stride_y *= prm.max_stride_m / n
             leg_phase = (self.phase + (0.0 if leg in ("fl", "hr") else 0.5)) % 1.0
             if leg_phase < 0.5:
                 t = leg_phase / 0.5
-                offset = stride * (0.5 - t)
+                offset = 0.5 - t
                 lift = 0.0
             else:
                 t = (leg_phase - 0.5) / 0.5
                 smooth = t * t * (3.0 - 2.0 * t)
-                offset = stride * (-0.5 + smooth)
+                offset = -0.5 + smooth
                 lift = prm.swing_height_m * math.sin(math.pi * t)
-            foot = self.nominal[leg] + self.amplitude * np.array([offset[0], offset[1], lift])
-            targets.append(spot_model.leg_ik(leg, foot))
-        new_targets = np.concatenate(targets)
+            nominal = self.nominal_xyz[leg]
+            foot = (nominal[0] + self.amplitude * (stride_x * offset), nominal[1] + self.amplitude * (stride_y * offset),
+                    nominal[2] + self.amplitude * lift)
+            targets.extend(spot_model.leg_ik(leg, foot))
+        new_targets = np.array(targets)
         # Feed-forward joint velocity: pybullet's position motor also servoes velocity (to 0 by default), which
         # would make every stance foot brake against the ground.
         velocities = (new_targets - self.targets) / dt

@@ -111,10 +111,15 @@ class _Group:
     u_hi: np.ndarray        # (P, S) width + side_pad: where it ends
     regular: np.ndarray     # (P,) bool: a regular polygon (corners on a circle at equal angle steps)
     theta0: np.ndarray      # (P,) angle of corner 0 seen from the centre (rad)
+    circum2: np.ndarray     # (P,) squared circumradius (m^2) of a regular prism
     # Per sweep (``_at``): offset - normal . o (> 0: the sensor inside side i's half-plane) and where along side i
     # the foot of the sensor's projection lies, (o - corner) . along; both (P, S).
     room: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     u0: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    # (P, S, 4) room, u0, u_lo, u_hi side by side and (P, S, 2) nx, ny: one gather fetches what a face test needs
+    face_data: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 4)))
+    rel_x: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (P,) centre - sensor, x (m)
+    rel_y: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (P,) centre - sensor, y (m)
 
 
 def _group_of(prisms: list[Prism]) -> _Group:
@@ -155,13 +160,16 @@ def _group_of(prisms: list[Prism]) -> _Group:
                   bottom=np.array([pr.bottom for pr in prisms]), body=np.array([pr.body for pr in prisms]),
                   center=center, reach=(corner_dist + 2 * pad) * (1 + RADIUS_PAD) + 1e-9,
                   nx=np.ascontiguousarray(normal[..., 0]), ny=np.ascontiguousarray(normal[..., 1]),
-                  u_lo=-side_pad, u_hi=width + side_pad, regular=regular, theta0=corner_angle[:, 0])
+                  u_lo=-side_pad, u_hi=width + side_pad, regular=regular, theta0=corner_angle[:, 0],
+                  circum2=corner_dist ** 2)
 
 
 def _at(group: _Group, origin: np.ndarray) -> _Group:
     """The group with its per-sweep arrays for a sensor at ``origin`` (3,)."""
-    return replace(group, room=group.offset - group.normal @ origin[:2],
-                   u0=((origin[:2] - group.corner) * group.along).sum(axis=-1))
+    room = group.offset - group.normal @ origin[:2]
+    u0 = ((origin[:2] - group.corner) * group.along).sum(axis=-1)
+    return replace(group, room=room, u0=u0, face_data=np.stack([room, u0, group.u_lo, group.u_hi], axis=-1),
+                   rel_x=group.center[:, 0] - origin[0], rel_y=group.center[:, 1] - origin[1])
 
 
 class PrismSet:
@@ -264,9 +272,10 @@ class _Sweep:
         slope = dz / horiz
         self.slope_lo = slope.min(axis=1)                                   # (rings,)
         self.slope_hi = slope.max(axis=1)
-        self.horiz = np.hypot(dirs[:, 0], dirs[:, 1])                       # (R,) |d_xy| per ray
-        self.ux, self.uy = dirs[:, 0] / self.horiz, dirs[:, 1] / self.horiz  # (R,) horizontal unit direction
-        self.slope = dirs[:, 2] / self.horiz                                # (R,) dz / |d_xy|
+        self.dx, self.dy, self.dz = (np.ascontiguousarray(dirs[:, i]) for i in range(3))   # (R,) each
+        self.horiz = np.hypot(self.dx, self.dy)                             # (R,) |d_xy| per ray
+        self.ux, self.uy = self.dx / self.horiz, self.dy / self.horiz       # (R,) horizontal unit direction
+        self.slope = self.dz / self.horiz                                   # (R,) dz / |d_xy|
         self.horiz_max = float(horiz.max())
         self.origin, self.rings, self.columns = origin, rings, columns
 
@@ -447,29 +456,27 @@ def _regular_side_hits(group: _Group, sweep: "_Sweep", dirs: np.ndarray, pk: np.
     side k or within the tolerance of its end corners k, k+1, i.e. on sides k-1, k, k+1; a path missing the circle
     passes nearest to corner k or k+1."""
     sides = group.nx.shape[1]
-    o = sweep.origin
     ux, uy = sweep.ux[pair_ray], sweep.uy[pair_ray]
-    rel_x, rel_y = group.center[pk, 0] - o[0], group.center[pk, 1] - o[1]
+    rel_x, rel_y = group.rel_x[pk], group.rel_y[pk]
     proj = rel_x * ux + rel_y * uy
-    circum2 = (group.corner[pk, 0, 0] - group.center[pk, 0]) ** 2 + (group.corner[pk, 0, 1] - group.center[pk, 1]) ** 2
-    half = np.sqrt(np.maximum(circum2 - (rel_x * rel_x + rel_y * rel_y - proj * proj), 0.0))
+    half = np.sqrt(np.maximum(group.circum2[pk] - (rel_x * rel_x + rel_y * rel_y - proj * proj), 0.0))
     s_first = proj - half                                                  # > 0: the sensor is outside the circle
     angle = np.arctan2(s_first * uy - rel_y, s_first * ux - rel_x) - group.theta0[pk]
-    sector = np.floor(angle * (sides / (2 * math.pi))).astype(np.int64) % sides
-    face = (sector[:, None] + np.array([-1, 0, 1])) % sides                # (M, 3)
-    row = pk[:, None]
-    nx, ny = group.nx[row, face], group.ny[row, face]
-    dx, dy = dirs[pair_ray, 0][:, None], dirs[pair_ray, 1][:, None]
+    sector = np.floor(angle * (sides / (2 * math.pi))).astype(np.int64)
+    face = (sector[:, None] + np.array([sides - 1, sides, sides + 1])) % sides + (pk * sides)[:, None]   # (M, 3)
+    data = group.face_data.reshape(-1, 4)[face]                            # (M, 3, 4) room, u0, u_lo, u_hi
+    nx, ny = group.nx.ravel()[face], group.ny.ravel()[face]
+    dx, dy = sweep.dx[pair_ray][:, None], sweep.dy[pair_ray][:, None]
     den = nx * dx + ny * dy
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = group.room[row, face] / den
-        u = group.u0[row, face] + t * (nx * dy - ny * dx)
-    ok = (t > 0) & (t < max_range_m) & (u >= group.u_lo[row, face]) & (u <= group.u_hi[row, face])
+        t = data[..., 0] / den
+        u = data[..., 1] + t * (nx * dy - ny * dx)
+    ok = (t > 0) & (t < max_range_m) & (u >= data[..., 2]) & (u <= data[..., 3])
     t_side = np.where(ok, t, np.inf)
-    j = t_side.argmin(axis=1)
-    rows = np.arange(len(pk))
+    j = t_side.argmin(axis=1)[:, None]
     no = np.zeros(len(pk), dtype=bool)
-    return t_side[rows, j], nx[rows, j], ny[rows, j], no, no
+    return (np.take_along_axis(t_side, j, 1)[:, 0], np.take_along_axis(nx, j, 1)[:, 0],
+            np.take_along_axis(ny, j, 1)[:, 0], no, no)
 
 
 def _all_face_hits(group: _Group, origin: np.ndarray, dirs: np.ndarray, pk: np.ndarray, pair_ray: np.ndarray,

@@ -65,6 +65,9 @@ def leg_fk(leg: str, q: np.ndarray) -> np.ndarray:
     return np.array([x, y * math.cos(hx) - z * math.sin(hx), y * math.sin(hx) + z * math.cos(hx)])
 
 
+_LIMITS_HX_HY_KN = tuple(JOINT_LIMITS[kind] for kind in ("hx", "hy", "kn"))
+
+
 def leg_ik(leg: str, foot: np.ndarray) -> np.ndarray:
     """Joint angles (hx, hy, kn) that put the foot centre at ``foot`` (relative to the hip-x joint), clamped
     to the reachable workspace and the joint limits."""
@@ -89,11 +92,7 @@ def leg_ik(leg: str, foot: np.ndarray) -> np.ndarray:
     gamma = -math.acos(max(-1.0, min(1.0, c)))
     b1 = math.atan2(ux, uz) - math.atan2(LOWER_LEG * math.sin(gamma), _L1 + LOWER_LEG * math.cos(gamma))
     hy, kn = b1 + _DELTA, gamma - _DELTA
-    q = np.array([hx, hy, kn])
-    for i, kind in enumerate(("hx", "hy", "kn")):
-        lo, hi = JOINT_LIMITS[kind]
-        q[i] = min(max(q[i], lo), hi)
-    return q
+    return np.array([min(max(q, lo), hi) for q, (lo, hi) in zip((hx, hy, kn), _LIMITS_HX_HY_KN)])
 
 
 def _inertia_box(m, sx, sy, sz):
