@@ -201,9 +201,14 @@ class PrismSet:
         # Prisms round the sensor first (inside foliage): their exits bound every ray's first hit, so the prisms
         # beyond them need no look.
         inside = [_inside(group, origin) for group in groups]
-        for group, enclosing in zip(groups, inside):
-            for k in np.flatnonzero(enclosing).tolist():
-                _exit_hits(group, k, origin, dirs, max_range_m, hits)
+        # Nearest walls first: a prism's exits are at least its clearance away (the distance from the sensor to
+        # its nearest wall, top or bottom), so rays that already hit something nearer skip it.
+        enclosing = [(min(float(group.room[k].min()), group.z1[k] - origin[2], origin[2] - group.z0[k]), g, k)
+                     for g, (group, inside_g) in enumerate(zip(groups, inside)) for k in np.flatnonzero(inside_g)]
+        for clearance, g, k in sorted(enclosing):
+            rays = np.flatnonzero(hits.distance > clearance)
+            if len(rays):
+                _exit_hits(groups[g], int(k), origin, dirs, rays, max_range_m, hits)
         staged = []
         for group, enclosing in zip(groups, inside):
             window = sweep.windows(group, ~enclosing, hits.distance, max_range_m)
@@ -383,35 +388,37 @@ def _inside(group: _Group, origin: np.ndarray) -> np.ndarray:
     return np.all(group.room > 0, axis=1) & (group.z0 < origin[2]) & (origin[2] < group.z1)
 
 
-def _exit_hits(group: _Group, k: int, origin: np.ndarray, dirs: np.ndarray, max_range_m: float,
+def _exit_hits(group: _Group, k: int, origin: np.ndarray, dirs: np.ndarray, rays: np.ndarray, max_range_m: float,
                hits: PrismHits) -> None:
-    """Hits of every ray on prism ``k`` of the group, which holds the sensor (``_inside``): where it leaves. From
-    inside a convex prism the first face crossed is the nearest wall or cap plane the ray heads for (a slab exit);
-    Bullet's edge tolerance cannot make another face nearer (at an edge the faces' crossings coincide). Leaving
-    through an open bottom meets the ground, not the prism."""
+    """Hits of the rays ``rays`` (index array) on prism ``k`` of the group, which holds the sensor (``_inside``):
+    where they leave it. From inside a convex prism the first face crossed is the nearest wall or cap plane the ray
+    heads for (a slab exit); Bullet's edge tolerance cannot make another face nearer (at an edge the faces'
+    crossings coincide). Leaving through an open bottom meets the ground, not the prism."""
     normal = group.normal[k]                                               # (S, 2)
     room = group.room[k]                                                   # (S,) > 0 inside
-    den = dirs[:, :2] @ normal.T                                           # (R, S)
+    d = dirs[rays]
+    den = d[:, :2] @ normal.T                                              # (n, S)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(den > 0, room / den, np.inf)
         j = t.argmin(axis=1)
-        t_side = t[np.arange(len(dirs)), j]
-        dz = dirs[:, 2]
+        t_side = t[np.arange(len(rays)), j]
+        dz = d[:, 2]
         t_top = np.where(dz > 0, (group.z1[k] - origin[2]) / dz, np.inf)
         t_bottom = np.where(dz < 0, (group.z0[k] - origin[2]) / dz, np.inf)
     t_cap = np.minimum(t_top, t_bottom)
     on_cap = t_cap < t_side
     t_hit = np.minimum(t_side, t_cap)
     through_bottom = on_cap & (t_bottom < t_top)
-    valid = (t_hit < max_range_m) & (t_hit < hits.distance) & ~(through_bottom & ~group.bottom[k])
-    ray = np.flatnonzero(valid)
-    hits.distance[ray] = t_hit[ray]
+    valid = np.flatnonzero((t_hit < max_range_m) & (t_hit < hits.distance[rays])
+                           & ~(through_bottom & ~group.bottom[k]))
+    ray = rays[valid]
+    hits.distance[ray] = t_hit[valid]
     hits.body[ray] = group.body[k]
-    cap = on_cap[ray]
-    hits.normal[ray, 0] = np.where(cap, 0.0, normal[j[ray], 0])
-    hits.normal[ray, 1] = np.where(cap, 0.0, normal[j[ray], 1])
+    cap = on_cap[valid]
+    hits.normal[ray, 0] = np.where(cap, 0.0, normal[j[valid], 0])
+    hits.normal[ray, 1] = np.where(cap, 0.0, normal[j[valid], 1])
     hits.normal[ray, 2] = np.where(cap, 1.0, 0.0)
-    hits.ambiguous[ray] = through_bottom[ray]
+    hits.ambiguous[ray] = through_bottom[valid]
 
 
 def _face_hits(group: _Group, sweep: "_Sweep", dirs: np.ndarray, pair_prism: np.ndarray, pair_ray: np.ndarray,
