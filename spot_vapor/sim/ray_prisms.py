@@ -203,16 +203,16 @@ class PrismSet:
         inside = [_inside(group, origin) for group in groups]
         # Nearest walls first: a prism's exits are at least its clearance away (the distance from the sensor to
         # its nearest wall, top or bottom), so rays that already hit something nearer skip it.
-        enclosing = [(min(float(group.room[k].min()), group.z1[k] - origin[2], origin[2] - group.z0[k]), g, k)
-                     for g, (group, inside_g) in enumerate(zip(groups, inside)) for k in np.flatnonzero(inside_g)]
-        for clearance, g, k in sorted(enclosing):
+        around = [(min(float(group.room[k].min()), group.z1[k] - origin[2], origin[2] - group.z0[k]), g, k)
+                  for g, (group, inside_g) in enumerate(zip(groups, inside)) for k in np.flatnonzero(inside_g)]
+        for clearance, g, k in sorted(around):
             rays = np.flatnonzero(hits.distance > clearance)
             if len(rays):
                 _exit_hits(groups[g], int(k), origin, dirs, rays, max_range_m, hits)
         staged = []
         for group, enclosing in zip(groups, inside):
             window = sweep.windows(group, ~enclosing, hits.distance, max_range_m)
-            pair_prism, pair_ray, bound, quick = sweep.pairs(group, window)
+            pair_prism, pair_ray, bound, quick = sweep.pairs(group, window, hits.distance if around else None)
             stage = np.searchsorted(np.array(STAGES_M), bound, side="right")
             order = np.argsort(stage, kind="stable")
             ends = np.cumsum(np.bincount(stage, minlength=len(STAGES_M)))
@@ -263,25 +263,23 @@ class _Sweep:
     def __init__(self, origin: np.ndarray, dirs: np.ndarray, rings: int):
         n = len(dirs)
         columns = n // rings
-        index = np.arange(n).reshape(columns, rings).T                      # (rings, C) ray index
-        dx, dy, dz = dirs[index, 0], dirs[index, 1], dirs[index, 2]
-        horiz = np.hypot(dx, dy)
-        if np.any(horiz < STEEP_HORIZ):
+        self.dx, self.dy, self.dz = (np.ascontiguousarray(dirs[:, i]) for i in range(3))   # (R,) each
+        self.horiz = np.hypot(self.dx, self.dy)                             # (R,) |d_xy| per ray
+        if np.any(self.horiz < STEEP_HORIZ):
             raise ValueError("PrismSet.cast: a ray is (nearly) vertical")
-        azimuth = np.arctan2(dy, dx)
+        self.ux, self.uy = self.dx / self.horiz, self.dy / self.horiz       # (R,) horizontal unit direction
+        self.slope = self.dz / self.horiz                                   # (R,) dz / |d_xy|
+        # (rings, C) views of per-ray arrays: ray index = column * rings + ring
+        azimuth = np.arctan2(self.dy, self.dx).reshape(columns, rings).T
         self.step = 2 * math.pi / columns
         self.base = azimuth[:, 0].copy()                                    # (rings,)
         drift = (azimuth - self.base[:, None] - np.arange(columns) * self.step + math.pi) % (2 * math.pi) - math.pi
         self.spread = np.abs(drift).max(axis=1) + 1e-9                      # (rings,) rad
-        self.flat_ray = index.ravel()                                       # flat position r C + j -> ray index
-        slope = dz / horiz
-        self.slope_lo = slope.min(axis=1)                                   # (rings,)
-        self.slope_hi = slope.max(axis=1)
-        self.dx, self.dy, self.dz = (np.ascontiguousarray(dirs[:, i]) for i in range(3))   # (R,) each
-        self.horiz = np.hypot(self.dx, self.dy)                             # (R,) |d_xy| per ray
-        self.ux, self.uy = self.dx / self.horiz, self.dy / self.horiz       # (R,) horizontal unit direction
-        self.slope = self.dz / self.horiz                                   # (R,) dz / |d_xy|
-        self.horiz_max = float(horiz.max())
+        self.flat_ray = np.arange(n).reshape(columns, rings).T.ravel()      # flat position r C + j -> ray index
+        slope = self.slope.reshape(columns, rings)
+        self.slope_lo = slope.min(axis=0)                                   # (rings,)
+        self.slope_hi = slope.max(axis=0)
+        self.horiz_max = float(self.horiz.max())
         self.origin, self.rings, self.columns = origin, rings, columns
 
     def windows(self, group: _Group, candidate: np.ndarray, best: np.ndarray, max_range_m: float) -> _Windows:
@@ -329,8 +327,10 @@ class _Sweep:
         wrap_stop = ring_start + np.maximum(first + span - c, 0)
         return _Windows(prism=prism_k, start=np.stack([main_start, wrap_start]), stop=np.stack([main_stop, wrap_stop]))
 
-    def pairs(self, group: _Group, window: _Windows) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The (prism, ray) pairs (M,) of the windows that can meet; per pair a lower bound (m, horizontal from the
+    def pairs(self, group: _Group, window: _Windows, best: np.ndarray | None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The (prism, ray) pairs (M,) of the windows that can meet, short of the ray's hit so far (``best`` (R,),
+        m along each ray; None: no hit yet); per pair a lower bound (m, horizontal from the
         sensor) of where the ray can first cross a face of the prism (where its horizontal path enters the
         ``reach`` circle) and whether the side-wall shortcut applies (``_regular_side_hits``): a regular prism,
         the sensor outside its reach circle, the ray strictly between bottom and top all across it."""
@@ -357,6 +357,8 @@ class _Sweep:
         pad = group.height_pad[k]
         z_lo, z_hi = np.minimum(z_a, z_b), np.maximum(z_a, z_b)
         keep = (chord2 >= 0) & (s_out >= 0) & (z_lo <= group.z1[k] + pad) & (z_hi >= group.z0[k] - pad)
+        if best is not None:
+            keep &= best[ray] * self.horiz[ray] >= s_in * (1 - 1e-9)
         quick = (group.regular[k] & (rel2[k] > group.reach[k] ** 2)
                  & (z_lo > group.z0[k] + pad) & (z_hi < group.z1[k] - pad))
         return k[keep], ray[keep], s_in[keep], quick[keep]
