@@ -209,7 +209,8 @@ class Lidar:
             return Scan(points=np.zeros((0, 4), np.float32), time_s=time_s, source="sim")
 
         rho = self._reflectivities(body_ids[idx], link_ids[idx], reflectivity_of)
-        cos_incidence = np.abs(np.einsum("ij,ij->i", normals[idx], dirs_world[idx]))
+        # over all rays, then picked: cheaper than gathering both (N, 3) arrays first
+        cos_incidence = np.abs(np.einsum("ij,ij->i", normals, dirs_world))[idx]
         cos_incidence = np.clip(cos_incidence, 0.0, 1.0)
         intensity = 255.0 * rho * incidence_gain(cos_incidence, cfg) * range_gain(true_range[idx], cfg)
         intensity = np.clip(intensity + intensity_noise[idx], 0.0, 255.0)

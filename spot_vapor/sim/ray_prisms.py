@@ -209,36 +209,40 @@ class PrismSet:
             rays = np.flatnonzero(hits.distance > clearance)
             if len(rays):
                 _exit_hits(groups[g], int(k), origin, dirs, rays, max_range_m, hits)
+        # Windows in stages of their prism's nearest distance; each batch of stages expands its windows into pairs
+        # only for rays not yet hit nearer than the prism, then tests them.
         staged = []
         for group, enclosing in zip(groups, inside):
             window = sweep.windows(group, ~enclosing, hits.distance, max_range_m)
-            pair_prism, pair_ray, bound, quick = sweep.pairs(group, window, hits.distance if around else None)
-            stage = np.searchsorted(np.array(STAGES_M), bound, side="right")
+            stage = np.searchsorted(np.array(STAGES_M), window.near, side="right")
             order = np.argsort(stage, kind="stable")
-            ends = np.cumsum(np.bincount(stage, minlength=len(STAGES_M)))
-            staged.append((group, pair_prism[order], pair_ray[order], bound[order], quick[order], _batch_ends(ends)))
+            sizes = (window.stop - window.start).sum(axis=0)[order]           # (K,) rays per entry
+            entry_ends = np.cumsum(np.bincount(stage, minlength=len(STAGES_M)))     # (stages,) into the order
+            pair_ends = np.concatenate([[0], np.cumsum(sizes)])[entry_ends]
+            staged.append((group, window.take(order), entry_ends, _batch_ends(pair_ends)))
         for k in range(len(STAGES_M)):
-            for group, pair_prism, pair_ray, bound, quick, batches in staged:
+            for group, window, entry_ends, batches in staged:
                 if k not in batches:
                     continue
-                begin, end = batches[k]
-                ray = pair_ray[begin:end]
-                # a hit at distance b along a ray lies b |d_xy| from the sensor horizontally
-                open_ray = np.flatnonzero(hits.distance[ray] * sweep.horiz[ray] >= bound[begin:end] * (1 - 1e-9))
-                if len(open_ray):
-                    _face_hits(group, sweep, dirs, pair_prism[begin:end][open_ray], ray[open_ray],
-                               quick[begin:end][open_ray], max_range_m, hits)
+                first_stage, last_stage = batches[k]
+                begin = entry_ends[first_stage - 1] if first_stage else 0
+                pair_prism, pair_ray, quick = sweep.pairs(group, window.take(np.arange(begin, entry_ends[last_stage])),
+                                                          hits.distance)
+                if len(pair_ray):
+                    _face_hits(group, sweep, dirs, pair_prism, pair_ray, quick, max_range_m, hits)
         return hits
 
 
 def _batch_ends(ends: np.ndarray) -> dict[int, tuple[int, int]]:
-    """Batches of consecutive stages from the stages' cumulative pair counts ``ends`` (stages,): {last stage of a
-    batch: (first pair, end pair)}, each batch holding at least MIN_BATCH_PAIRS pairs except the last."""
-    batches, begin = {}, 0
+    """Batches of consecutive stages from the stages' cumulative (candidate) pair counts ``ends`` (stages,): {last
+    stage of a batch: (first stage, last stage)}, each batch holding at least MIN_BATCH_PAIRS except the last."""
+    batches, begin, first = {}, 0, 0
     for k, end in enumerate(ends.tolist()):
         if end - begin >= MIN_BATCH_PAIRS or (k == len(ends) - 1 and end > begin):
-            batches[k] = (begin, end)
-            begin = end
+            batches[k] = (first, k)
+            begin, first = end, k + 1
+        elif end == begin:
+            first = k + 1        # nothing in this stage: a batch starts later
     return batches
 
 
@@ -250,6 +254,10 @@ class _Windows:
     prism: np.ndarray      # (K,)
     start: np.ndarray      # (2, K)
     stop: np.ndarray       # (2, K)
+    near: np.ndarray       # (K,) m, the prism's nearest horizontal distance from the sensor (reach circle)
+
+    def take(self, rows: np.ndarray) -> "_Windows":
+        return _Windows(self.prism[rows], self.start[:, rows], self.stop[:, rows], self.near[rows])
 
 
 class _Sweep:
@@ -325,30 +333,34 @@ class _Sweep:
         main_stop = ring_start + np.minimum(first + span, c)
         wrap_start = ring_start
         wrap_stop = ring_start + np.maximum(first + span - c, 0)
-        return _Windows(prism=prism_k, start=np.stack([main_start, wrap_start]), stop=np.stack([main_stop, wrap_stop]))
+        return _Windows(prism=prism_k, start=np.stack([main_start, wrap_start]), stop=np.stack([main_stop, wrap_stop]),
+                        near=near[prism_k])
 
-    def pairs(self, group: _Group, window: _Windows, best: np.ndarray | None
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def pairs(self, group: _Group, window: _Windows, best: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The (prism, ray) pairs (M,) of the windows that can meet, short of the ray's hit so far (``best`` (R,),
-        m along each ray; None: no hit yet); per pair a lower bound (m, horizontal from the
-        sensor) of where the ray can first cross a face of the prism (where its horizontal path enters the
-        ``reach`` circle) and whether the side-wall shortcut applies (``_regular_side_hits``): a regular prism,
-        the sensor outside its reach circle, the ray strictly between bottom and top all across it."""
-        starts = window.start.ravel()
-        counts = window.stop.ravel() - starts
+        m along each ray): the ray's horizontal path enters the prism's ``reach`` circle, within the prism's height,
+        before the hit so far. Per pair also whether the side-wall shortcut applies (``_regular_side_hits``): a
+        regular prism, the sensor outside its reach circle, the ray strictly between bottom and top all across it."""
+        starts = window.start.T.ravel()
+        counts = window.stop.T.ravel() - starts
         total = int(counts.sum())
         if total == 0:
-            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0, bool)
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool)
         # flat positions start .. stop - 1 of every range, without a Python loop
         position = np.arange(total) + np.repeat(starts - (np.cumsum(counts) - counts), counts)
         ray = self.flat_ray[position]
-        k = np.repeat(np.tile(window.prism, 2), counts)
+        # a hit at distance b along a ray lies b |d_xy| from the sensor horizontally: drop rays hit nearer than the
+        # prism's nearest point before anything else
+        reach_so_far = best[ray] * self.horiz[ray]
+        open_ray = np.flatnonzero(reach_so_far >= np.repeat(np.repeat(window.near, 2), counts) * (1 - 1e-9))
+        ray, reach_so_far = ray[open_ray], reach_so_far[open_ray]
+        k = np.repeat(np.repeat(window.prism, 2), counts)[open_ray]
         o = self.origin
-        rel = group.center - o[:2]                                          # (P, 2)
-        rel2 = (rel * rel).sum(axis=1)
-        proj = rel[k, 0] * self.ux[ray] + rel[k, 1] * self.uy[ray]          # along the horizontal path
-        perp2 = rel2[k] - proj * proj
-        chord2 = group.reach[k] ** 2 - perp2
+        rel_x, rel_y = group.rel_x[k], group.rel_y[k]
+        rel2 = rel_x * rel_x + rel_y * rel_y
+        proj = rel_x * self.ux[ray] + rel_y * self.uy[ray]                  # along the horizontal path
+        reach2 = group.reach[k] ** 2
+        chord2 = reach2 - (rel2 - proj * proj)
         half = np.sqrt(np.maximum(chord2, 0.0))
         s_in = np.maximum(proj - half, 0.0)
         s_out = proj + half
@@ -356,12 +368,12 @@ class _Sweep:
         z_a, z_b = o[2] + slope * s_in, o[2] + slope * s_out
         pad = group.height_pad[k]
         z_lo, z_hi = np.minimum(z_a, z_b), np.maximum(z_a, z_b)
-        keep = (chord2 >= 0) & (s_out >= 0) & (z_lo <= group.z1[k] + pad) & (z_hi >= group.z0[k] - pad)
-        if best is not None:
-            keep &= best[ray] * self.horiz[ray] >= s_in * (1 - 1e-9)
-        quick = (group.regular[k] & (rel2[k] > group.reach[k] ** 2)
-                 & (z_lo > group.z0[k] + pad) & (z_hi < group.z1[k] - pad))
-        return k[keep], ray[keep], s_in[keep], quick[keep]
+        keep = np.flatnonzero((chord2 >= 0) & (s_out >= 0) & (z_lo <= group.z1[k] + pad)
+                              & (z_hi >= group.z0[k] - pad) & (reach_so_far >= s_in * (1 - 1e-9)))
+        k, ray = k[keep], ray[keep]
+        quick = (group.regular[k] & (rel2[keep] > reach2[keep])
+                 & (z_lo[keep] > group.z0[k] + pad[keep]) & (z_hi[keep] < group.z1[k] - pad[keep]))
+        return k, ray, quick
 
 
 def _polygon_extent(group: _Group, rows: np.ndarray, origin: np.ndarray, centre_az: np.ndarray
