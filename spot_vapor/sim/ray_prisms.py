@@ -211,9 +211,11 @@ class PrismSet:
                 _exit_hits(groups[g], int(k), origin, dirs, rays, max_range_m, hits)
         # Windows in stages of their prism's nearest distance; each batch of stages expands its windows into pairs
         # only for rays not yet hit nearer than the prism, then tests them.
+        # how far (horizontally) each ring's rays can still go before their hit so far
+        ring_reach = (hits.distance * sweep.horiz).reshape(sweep.columns, sweep.rings).max(axis=0)   # (rings,)
         staged = []
         for group, enclosing in zip(groups, inside):
-            window = sweep.windows(group, ~enclosing, hits.distance, max_range_m)
+            window = sweep.windows(group, ~enclosing, ring_reach, max_range_m)
             stage = np.searchsorted(np.array(STAGES_M), window.near, side="right")
             order = np.argsort(stage, kind="stable")
             sizes = (window.stop - window.start).sum(axis=0)[order]           # (K,) rays per entry
@@ -290,11 +292,11 @@ class _Sweep:
         self.horiz_max = float(self.horiz.max())
         self.origin, self.rings, self.columns = origin, rings, columns
 
-    def windows(self, group: _Group, candidate: np.ndarray, best: np.ndarray, max_range_m: float) -> _Windows:
+    def windows(self, group: _Group, candidate: np.ndarray, ring_reach: np.ndarray, max_range_m: float) -> _Windows:
         """(ring, prism) entries of the ``candidate`` (P,) bool prisms whose rays can reach the prism: the ray's
         horizontal path within ``reach`` of the prism's centre (an azimuth window) while the ring's height range
-        there meets the prism's, and the prism not beyond every hit the ring already has (``best`` (R,), m along
-        each ray). A superset of the pairs that can hit; none is missed."""
+        there meets the prism's, and the prism not beyond every hit the ring already has (``ring_reach`` (rings,),
+        the largest horizontal distance of a ring's hits so far). A superset of the pairs that can hit."""
         o = self.origin
         rel = group.center - o[:2]
         dist = np.hypot(rel[:, 0], rel[:, 1])                               # (P,)
@@ -313,7 +315,6 @@ class _Sweep:
         t_lo, t_hi = self.slope_lo[:, None], self.slope_hi[:, None]           # (rings, 1)
         z_min = o[2] + np.minimum(t_lo * near, t_lo * far)
         z_max = o[2] + np.maximum(t_hi * near, t_hi * far)
-        ring_reach = (best[self.flat_ray] * self.horiz[self.flat_ray]).reshape(self.rings, self.columns).max(axis=1)
         keep = ((z_min <= group.z1 + group.height_pad) & (z_max >= group.z0 - group.height_pad)
                 & (near <= max_range_m * self.horiz_max) & (near <= ring_reach[:, None] * (1 + 1e-9)) & candidate)
         ring_k, prism_k = np.nonzero(keep)                                  # (K,) each
