@@ -571,18 +571,21 @@ def run_cull_bench(quick: bool = False, thicket: Sequence[tuple[float, float, fl
 
 
 def _closed_loop_comparison(sim_seconds: float, seed: int) -> dict:
-    """The `spot-vapor bench sim` loop (steer to scenario2's goal at 10 Hz, into the thicket) with the cull and
-    without it, alternated, CPU time per simulated second and LiDAR wall ms per scan."""
+    """The `spot-vapor bench sim` loop (steer to scenario2's goal at 10 Hz, into the thicket) with every ray cast
+    ("full"), with the cull ("culled") and with the rays answered from the prisms ("prisms", what SimBackend does),
+    one after the other, CPU time per simulated second and LiDAR wall ms per scan."""
     from spot_vapor.driver.sim_backend import SimBackend
     from spot_vapor.sim.world import load_world
 
     out: dict[str, dict] = {"closed_loop_cpu_s_per_sim_s": {}, "closed_loop_lidar_ms_per_scan": {},
                             "closed_loop_rays_cast_fraction": {}}
     world = load_world("scenario2")
-    for name in ("full", "culled"):
+    for name in ("full", "culled", "prisms"):
         backend = SimBackend(world, seed=seed)
         backend.connect()
         try:
+            if name != "prisms":
+                backend.lidar.set_prisms(None)
             if name == "full":
                 backend.lidar.set_occupancy(None)
             backend.stand()

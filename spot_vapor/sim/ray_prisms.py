@@ -21,9 +21,9 @@ How: per face a ray crosses (side walls, top cap, bottom cap if the mesh has one
 test above in closed form; the closest crossing over all faces of all prisms wins, and the ground plane (computed
 by the caller) if it is closer still. Prisms holding the sensor (inside bush foliage) come first: from inside, the
 first face crossed is where the ray leaves (a slab exit, exact), which bounds every ray's hit. The other pairs
-(ray, prism) are generated per ring by azimuth (the rays of a ring are sorted by azimuth once per sweep; a prism's
-footprint subtends an azimuth window), pruned by height, and processed in stages of where the ray can first reach
-the prism, so rays that already hit something nearer skip the prisms behind it.
+(ray, prism) are generated per ring by azimuth (a prism's footprint subtends an azimuth window; a ring's columns
+step evenly in azimuth, so the window is a column range), pruned by height, and processed in stages of the prism's
+distance, so rays that already hit something nearer skip the prisms behind it.
 
 Units: metres, radians, world frame. Arrays float64 unless noted.
 """
@@ -45,11 +45,11 @@ AZIMUTH_PAD_RAD = 1e-6
 # Below this |d_xy| a ray counts as vertical: PrismSet.cast refuses such sweeps (a 16-ring LiDAR never has them
 # short of a flipped robot; the caller casts with pybullet instead).
 STEEP_HORIZ = 1e-3
-# Pairs are processed in stages by a lower bound of the horizontal distance at which the ray can first meet the
-# prism (m, stage upper bounds): a ray that hit something in an earlier stage nearer than that bound skips the pair.
+# Windows are processed in stages by their prism's nearest horizontal distance from the sensor (m, stage upper
+# bounds): a ray that hit something in an earlier stage nearer than a prism skips it.
 STAGES_M = (0.3, 0.6, 1.0, 1.5, 2.5, 4.0, 7.0, 12.0, math.inf)
-# Consecutive stages of one group are tested together until they hold this many pairs: a call costs ~0.1 ms
-# whatever its size, more than the pruning saves on a few hundred pairs.
+# Consecutive stages of one group are tested together until they hold this many candidate pairs: a batch costs
+# ~0.1 ms of numpy calls whatever its size, more than the pruning saves on a few hundred pairs.
 MIN_BATCH_PAIRS = 2048
 
 
@@ -116,7 +116,7 @@ class _Group:
     # the foot of the sensor's projection lies, (o - corner) . along; both (P, S).
     room: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     u0: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    # (P, S, 4) room, u0, u_lo, u_hi side by side and (P, S, 2) nx, ny: one gather fetches what a face test needs
+    # (P, S, 4) room, u0, u_lo, u_hi side by side: one gather fetches what a wall test needs besides the normal
     face_data: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 4)))
     rel_x: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (P,) centre - sensor, x (m)
     rel_y: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (P,) centre - sensor, y (m)
@@ -209,10 +209,10 @@ class PrismSet:
             rays = np.flatnonzero(hits.distance > clearance)
             if len(rays):
                 _exit_hits(groups[g], int(k), origin, dirs, rays, max_range_m, hits)
-        # Windows in stages of their prism's nearest distance; each batch of stages expands its windows into pairs
-        # only for rays not yet hit nearer than the prism, then tests them.
         # how far (horizontally) each ring's rays can still go before their hit so far
         ring_reach = (hits.distance * sweep.horiz).reshape(sweep.columns, sweep.rings).max(axis=0)   # (rings,)
+        # Windows in stages of their prism's nearest distance; each batch of stages expands its windows into pairs
+        # only for rays not yet hit nearer than the prism, then tests them.
         staged = []
         for group, enclosing in zip(groups, inside):
             window = sweep.windows(group, ~enclosing, ring_reach, max_range_m)
@@ -250,8 +250,8 @@ def _batch_ends(ends: np.ndarray) -> dict[int, tuple[int, int]]:
 
 @dataclass(frozen=True)
 class _Windows:
-    """Candidate (ring, prism) entries (K,) of one group: ray ranges [start, stop) into the sweep's flat sorted
-    order (up to two ranges where the azimuth window wraps round +-pi)."""
+    """Candidate (ring, prism) entries (K,) of one group: ray ranges [start, stop) into the sweep's flat order
+    (ring r's columns at r C .. r C + C - 1; two ranges where a window wraps past the ring's last column)."""
 
     prism: np.ndarray      # (K,)
     start: np.ndarray      # (2, K)
