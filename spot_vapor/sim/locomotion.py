@@ -187,7 +187,8 @@ class TrotGait:
                 offset = -0.5 + smooth
                 lift = prm.swing_height_m * math.sin(math.pi * t)
             nominal = self.nominal_xyz[leg]
-            foot = (nominal[0] + self.amplitude * (stride_x * offset), nominal[1] + self.amplitude * (stride_y * offset),
+            foot = (nominal[0] + self.amplitude * (stride_x * offset),
+                    nominal[1] + self.amplitude * (stride_y * offset),
                     nominal[2] + self.amplitude * lift)
             targets.extend(spot_model.leg_ik(leg, foot))
         new_targets = np.array(targets)
