@@ -226,3 +226,62 @@ def test_route_cost_blocks_near_solids_and_charges_bushes():
     cost = route_cost(solid, dense, BETA, cfg)
     assert cost[10, 11] == cfg.blocked_cost and cost[10, 12] == 1.0        # 0.25 m blocked, 0.5 m free
     assert cost[2, 2] == cost[2, 4] == 1.0 + cfg.dense_cost and cost[2, 5] == 1.0   # grown by 0.5 m
+
+
+# ------------------------------------------------------------------------------------------------ in the simulator
+
+
+def walk(world_name, seconds, vx):
+    """Walk straight from a bundled world's start at vx for ``seconds`` (sim time), feeding Perception each tick;
+    return (world, final state, perception)."""
+    from spot_vapor.config import load_config
+    from spot_vapor.driver.sim_backend import SimBackend
+    from spot_vapor.perception.observation import Perception
+    from spot_vapor.sim.world import load_world
+
+    cfg = load_config()
+    world = load_world(f"configs/worlds/{world_name}.yaml")
+    perception = Perception(cfg.perception)
+    with SimBackend(world, cfg.sim, seed=world.seed) as backend:
+        backend.stand()
+        st = backend.read_state()
+        perception.reset((world.goal.x, world.goal.y), (st.x, st.y))
+        for _ in range(int(round(seconds / 0.1))):
+            backend.send_velocity(vx, 0.0, 0.0, 0.5)
+            backend.sleep(0.1)
+            st = backend.read_state()
+            perception.observe(st, backend.read_scan())
+    return world, st, perception
+
+
+def test_in_scenario2_the_route_leads_out_of_the_thicket_s_mouth():
+    world, st, perception = walk("scenario2", 10.0, 0.6)         # into the U's mouth, x ~ 6 m
+    assert 5.0 < st.x < 7.0 and abs(st.y) < 0.5
+    planner = RoutePlanner(RouteConfig())
+    sx, sy = planner.subgoal(perception.memory, st.x, st.y, (world.goal.x, world.goal.y), now_s=0.0)
+    assert sx < st.x and abs(sy) > 1.5, f"sub-goal ({sx:.1f}, {sy:.1f}) must lead back out and round"
+    far_side = planner.path[planner.path[:, 0] > 10.0]
+    assert np.all(np.abs(far_side[far_side[:, 0] < 12.5, 1]) > 4.5), "round the thicket's end, not through it"
+
+
+def test_in_scenario4_the_memory_s_solids_are_the_branches_and_trunks():
+    world, st, perception = walk("scenario4", 6.0, 0.5)
+    memory = perception.memory
+    j, i = np.nonzero(memory.solid)
+    x, y = memory.frame.center(j, i)
+    near_solid = np.zeros(len(x), bool)
+    from spot_vapor.sim.world import expand_world
+
+    for p in expand_world(world):
+        if p.type in ("tree", "rock"):
+            near_solid |= np.hypot(x - p.x, y - p.y) <= p.radius + 0.3
+        elif p.type == "wall":
+            c, s = math.cos(p.yaw), math.sin(p.yaw)
+            u, v = c * (x - p.x) + s * (y - p.y), -s * (x - p.x) + c * (y - p.y)
+            near_solid |= (np.abs(u) <= p.length / 2 + 0.3) & (np.abs(v) <= p.thickness / 2 + 0.3)
+    assert len(x) >= 20 and near_solid.mean() >= 0.95, f"{len(x)} solid cells, {near_solid.mean():.0%} on solids"
+    branch = [o for o in world.objects if o.type == "wall" and (o.x, o.y) == (5.5, -2.6)][0]
+    c, s = math.cos(branch.yaw), math.sin(branch.yaw)
+    on_branch = (np.abs(c * (x - branch.x) + s * (y - branch.y)) <= branch.length / 2 + 0.2) & \
+        (np.abs(-s * (x - branch.x) + c * (y - branch.y)) <= 0.3)
+    assert on_branch.sum() >= 3, "the fallen branch 3 m ahead-right is remembered"
