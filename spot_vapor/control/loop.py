@@ -8,7 +8,8 @@ real time on Spot and faster than real time in the simulator):
     (eq. 12) -> safety -> send_velocity(duration)
 
 The route planner (route.py) turns the goal into a sub-goal a few metres along a grid route over the terrain
-memory; the goal map is drawn to it for every method. The end checks use the goal itself.
+memory; the goal map is drawn to it for the planner methods (end-to-end policies get the goal). The end checks use
+the goal itself.
 
 A Policy scorer (has ``act``) replaces plan/score/argmax by its action clipped to V_s (see scorers/base.py).
 When the robot is stuck (recovery.py), a short straight move away replaces the decision, for every method.
@@ -278,7 +279,10 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                 chosen = np.zeros(3)
                 if problem is None or problem not in ("nonfinite_state", "no_state"):
                     t0 = time.perf_counter()
-                    subgoal = route.subgoal(perception.memory, state.x, state.y, goal_odom, now)
+                    # End-to-end policies get the goal itself: trained on goals 8-20 m away, they crashed sooner
+                    # with 4 m sub-goals (docs/control.md).
+                    subgoal = goal_odom if policy else \
+                        route.subgoal(perception.memory, state.x, state.y, goal_odom, now)
                     ms["route"] = (time.perf_counter() - t0) * 1e3
                     t0 = time.perf_counter()
                     obs = perception.observe(state, scan, goal_xy=subgoal)
