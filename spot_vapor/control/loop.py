@@ -279,8 +279,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                 chosen = np.zeros(3)
                 if problem is None or problem not in ("nonfinite_state", "no_state"):
                     t0 = time.perf_counter()
-                    # End-to-end policies get the goal itself: trained on goals 8-20 m away, they crashed sooner
-                    # with 4 m sub-goals (docs/control.md).
+                    # End-to-end policies get the goal itself, as the paper's baselines do (docs/control.md).
                     subgoal = goal_odom if policy else \
                         route.subgoal(perception.memory, state.x, state.y, goal_odom, now)
                     ms["route"] = (time.perf_counter() - t0) * 1e3
