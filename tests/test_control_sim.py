@@ -50,20 +50,22 @@ def test_same_seed_gives_the_same_trial():
     assert runs[0].time_s == runs[1].time_s
 
 
-def test_admissible_velocities_stop_a_goal_greedy_scorer_short_of_a_tree():
+def test_admissible_velocities_stop_a_goal_greedy_scorer_short_of_a_tree_and_the_route_leads_round_it():
     """The `goal` scorer ignores obstacles: on the tree-ahead world it drives into the trunk unless the planner's
-    admissibility cut (by LiDAR intensity) removes the candidates that cannot stop in time."""
+    admissibility cut (by LiDAR intensity) removes the candidates that cannot stop in time, or the route planner's
+    sub-goal leads it round the trunk it has seen."""
     from spot_vapor.config import Config, from_dict
 
     world = load_world("test-tree-ahead")
     outcomes = {}
-    for enabled in (False, True):
-        config = from_dict(Config, {"control": {"admissible": {"enabled": enabled}}})
+    for admissible, route in ((False, False), (True, False), (False, True)):
+        config = from_dict(Config, {"control": {"admissible": {"enabled": admissible}, "route": {"enabled": route}}})
         with SimBackend(world, config.sim, seed=0) as backend:
             result = run_trial(backend, None, make_scorer("goal", config), config, world=world,
                                handle_signals=False, plot=False, time_limit_s=6.0)
-        outcomes[enabled] = result
-    assert outcomes[False].outcome == "collision", outcomes[False].message
-    assert outcomes[True].outcome != "collision", outcomes[True].message
-    # it did drive on toward the goal (V_a cuts at the trunk, not at the start)
-    assert outcomes[True].trajectory[-1][0] >= 1.0
+        outcomes[admissible, route] = result
+    assert outcomes[False, False].outcome == "collision", outcomes[False, False].message
+    for kind in ((True, False), (False, True)):
+        assert outcomes[kind].outcome != "collision", (kind, outcomes[kind].message)
+        # it did drive on toward the goal (cut or led round at the trunk, not stopped at the start)
+        assert outcomes[kind].trajectory[-1][0] >= 1.0, kind
