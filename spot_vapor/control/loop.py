@@ -8,8 +8,8 @@ real time on Spot and faster than real time in the simulator):
     (eq. 12) -> safety -> send_velocity(duration)
 
 The route planner (route.py) turns the goal into a sub-goal a few metres along a grid route over the terrain
-memory; the goal map is drawn to it for the planner methods (end-to-end policies get the goal). The end checks use
-the goal itself.
+memory; the goal map is drawn to it for the planner methods (the paper's baselines, end-to-end policies and the
+classical DWA, get the goal: scorers/base.py ``follows_route``). The end checks use the goal itself.
 
 A Policy scorer (has ``act``) replaces plan/score/argmax by its action clipped to V_s (see scorers/base.py).
 When the robot is stuck (recovery.py), a short straight move away replaces the decision, for every method.
@@ -185,6 +185,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
     entrapment = EntrapmentDetector(window_s=ctl.entrapment_window_s)
     policy = is_policy(scorer)
     planning_mode = getattr(scorer, "planning_mode", "context")
+    follows_route = not policy and getattr(scorer, "follows_route", True)
     if hasattr(scorer, "reset"):
         scorer.reset()
     period = 1.0 / ctl.rate_hz
@@ -279,9 +280,9 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                 chosen = np.zeros(3)
                 if problem is None or problem not in ("nonfinite_state", "no_state"):
                     t0 = time.perf_counter()
-                    # End-to-end policies get the goal itself, as the paper's baselines do (docs/control.md).
-                    subgoal = goal_odom if policy else \
-                        route.subgoal(perception.memory, state.x, state.y, goal_odom, now)
+                    # The paper's baselines (end-to-end policies, classical DWA) head for the goal itself.
+                    subgoal = route.subgoal(perception.memory, state.x, state.y, goal_odom, now) \
+                        if follows_route else goal_odom
                     ms["route"] = (time.perf_counter() - t0) * 1e3
                     t0 = time.perf_counter()
                     obs = perception.observe(state, scan, goal_xy=subgoal)
