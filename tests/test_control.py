@@ -470,7 +470,7 @@ def test_a_robot_pressed_into_vegetation_backs_away_and_marks_the_spot():
     assert off.recoveries == 0 and "recovery" not in off.modes
 
 
-def test_planner_methods_follow_the_route_s_subgoal_and_policies_the_goal():
+def test_planner_methods_follow_the_route_s_subgoal_and_the_paper_s_baselines_the_goal():
     class GoalSeen:
         name = "goal-seen"
 
@@ -486,11 +486,16 @@ def test_planner_methods_follow_the_route_s_subgoal_and_policies_the_goal():
             self.goals.append(o.goal_body.copy())
             return np.zeros(3)
 
-    planner_method, policy = GoalSeen(), PolicyGoalSeen()
-    for scorer in (planner_method, policy):
+    class ClassicalGoalSeen(GoalSeen):
+        follows_route = False           # what the DWA baseline declares
+
+    planner_method, policy, classical = GoalSeen(), PolicyGoalSeen(), ClassicalGoalSeen()
+    for scorer in (planner_method, policy, classical):
         run_trial(KinematicBackend(), (20.0, 0.0), scorer, config(), time_limit_s=0.5, handle_signals=False)
     assert np.hypot(*planner_method.goals[0]) == pytest.approx(config().control.route.lookahead_m, abs=0.3)
     assert policy.goals[0] == pytest.approx([20.0, 0.0], abs=1e-6)
+    assert classical.goals[0] == pytest.approx([20.0, 0.0], abs=1e-6)
+    assert make_scorer("dwa", config()).follows_route is False
 
 
 def test_loop_policy_action_is_clipped_to_limits_not_window():

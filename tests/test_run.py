@@ -35,6 +35,14 @@ def test_run_json_prints_the_outcome_keys_and_writes_log_and_plot(tmp_path):
     assert Path(result["plot_path"]).stat().st_size > 5000
 
 
+def test_the_readme_s_main_job_crosses_the_demo_world():
+    """`spot-vapor run --backend sim`: the bundled demo world with the default planner reaches its goal."""
+    proc = spot_vapor("run", "--backend", "sim", "--json")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["outcome"] == "reached" and result["world"] == "demo", result["message"]
+
+
 def test_run_text_output_and_exit_code_for_a_failed_trial():
     proc = spot_vapor("run", "--world", "open", "--planner", "goal", "--time-limit", "1.0")
     assert proc.returncode == 1
