@@ -429,16 +429,21 @@ def test_culled_scan_equals_full_scan_among_logs_and_rocks():
         backend.close()
 
 
-def test_culled_scan_equals_full_scan_next_to_tall_walls_rocks_and_trees():
-    world = parse_world({
-        "format": "spot-vapor-world/1", "name": "cull-solids",
+def solids_world(name, extra=()):
+    """A 20 m world of tall and low walls, a rock, a tree and a bush round the start (plus ``extra`` objects)."""
+    return parse_world({
+        "format": "spot-vapor-world/1", "name": name,
         "bounds": {"xmin": -10, "ymin": -10, "xmax": 10, "ymax": 10},
         "start": {"x": 0, "y": 0}, "goal": {"x": 8, "y": 0},
         "objects": [{"type": "wall", "x": 3, "y": 2, "length": 4, "thickness": 0.3, "height": 1.5, "yaw": 0.4},
                     {"type": "wall", "x": -4, "y": -1, "length": 6, "thickness": 0.2, "height": 0.3, "yaw": 1.9},
                     {"type": "rock", "x": 2, "y": -2, "radius": 0.5, "height": 0.4},
                     {"type": "tree", "x": -2, "y": 3, "radius": 0.3, "height": 8},
-                    {"type": "bush", "x": 5, "y": -3, "radius": 1.0, "height": 1.2}]})
+                    {"type": "bush", "x": 5, "y": -3, "radius": 1.0, "height": 1.2}, *extra]})
+
+
+def test_culled_scan_equals_full_scan_next_to_tall_walls_rocks_and_trees():
+    world = solids_world("cull-solids")
     backend = SimBackend(world, seed=0)
     backend.connect()
     try:
@@ -563,16 +568,7 @@ def test_prism_rays_equal_bullet_rays_in_scenario2(scenario2):
 
 
 def test_prism_rays_equal_bullet_rays_next_to_walls_rocks_trees_and_inside_a_bush():
-    world = parse_world({
-        "format": "spot-vapor-world/1", "name": "prism-solids",
-        "bounds": {"xmin": -10, "ymin": -10, "xmax": 10, "ymax": 10},
-        "start": {"x": 0, "y": 0}, "goal": {"x": 8, "y": 0},
-        "objects": [{"type": "wall", "x": 3, "y": 2, "length": 4, "thickness": 0.3, "height": 1.5, "yaw": 0.4},
-                    {"type": "wall", "x": -4, "y": -1, "length": 6, "thickness": 0.2, "height": 0.3, "yaw": 1.9},
-                    {"type": "rock", "x": 2, "y": -2, "radius": 0.5, "height": 0.4},
-                    {"type": "tree", "x": -2, "y": 3, "radius": 0.3, "height": 8},
-                    {"type": "bush", "x": 5, "y": -3, "radius": 1.0, "height": 1.2},
-                    {"type": "grass", "x": 0.6, "y": 0.1, "radius": 0.01, "height": 0.6}]})
+    world = solids_world("prism-solids", [{"type": "grass", "x": 0.6, "y": 0.1, "radius": 0.01, "height": 0.6}])
     backend = SimBackend(world, seed=0)
     backend.connect()
     try:
