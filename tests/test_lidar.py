@@ -419,14 +419,10 @@ def test_culled_scan_equals_full_scan_in_scenario2_from_rotated_and_tilted_poses
 
 
 def test_culled_scan_equals_full_scan_among_logs_and_rocks():
-    backend = SimBackend(load_world(WORLDS / "scenario4.yaml"), seed=0)
-    backend.connect()
-    try:
+    with SimBackend(load_world(WORLDS / "scenario4.yaml"), seed=0) as backend:
         start = backend.world.start
         compare_poses(backend, [(start.x, start.y, 0.5, 0, 0, start.yaw), (8, -0.5, 0.5, 0, 0, 1.3),
                                 (12, 2, 0.5, 0.01, 0, -0.4)])
-    finally:
-        backend.close()
 
 
 def solids_world(name, extra=()):
@@ -444,18 +440,12 @@ def solids_world(name, extra=()):
 
 def test_culled_scan_equals_full_scan_next_to_tall_walls_rocks_and_trees():
     world = solids_world("cull-solids")
-    backend = SimBackend(world, seed=0)
-    backend.connect()
-    try:
+    with SimBackend(world, seed=0) as backend:
         compare_poses(backend, [(0, 0, 0.5, 0, 0, 0), (1, 0.5, 0.5, 0, 0, 1.0), (4, -1, 0.5, 0.05, 0.05, 2.0)])
-    finally:
-        backend.close()
 
 
 def test_culled_scan_equals_full_scan_in_grass_the_robot_is_bending():
-    backend = SimBackend(load_world(WORLDS / "test-grass.yaml"), seed=1)
-    backend.connect()
-    try:
+    with SimBackend(load_world(WORLDS / "test-grass.yaml"), seed=1) as backend:
         backend.stand()
         backend.send_velocity(0.8, 0.0, 0.2, 2.0)
         backend.sleep(1.5)
@@ -464,8 +454,6 @@ def test_culled_scan_equals_full_scan_in_grass_the_robot_is_bending():
         pos, quat = p.getBasePositionAndOrientation(backend.robot, physicsClientId=backend.client)
         roll, pitch, _ = p.getEulerFromQuaternion(quat)
         compare_poses(backend, [(pos[0], pos[1], pos[2], roll, pitch, yaw), (x + 1, y, 0.5, 0, 0, yaw + 1)])
-    finally:
-        backend.close()
 
 
 def test_a_grid_that_misses_an_object_loses_its_returns(client):
@@ -505,9 +493,7 @@ def test_occupancy_grid_marks_cells_within_margin_of_each_footprint_only():
 
 
 def test_sim_backend_culls_and_its_scans_equal_full_casts():
-    backend = SimBackend(load_world(WORLDS / "scenario2.yaml"), seed=4)
-    backend.connect()
-    try:
+    with SimBackend(load_world(WORLDS / "scenario2.yaml"), seed=4) as backend:
         assert backend.lidar.occupancy is not None
         full = Lidar(backend.client, backend.config.lidar, np.random.default_rng())
         full.rng.bit_generator.state = backend.lidar.rng.bit_generator.state
@@ -515,8 +501,6 @@ def test_sim_backend_culls_and_its_scans_equal_full_casts():
         assert_same_scan(full.scan(pos, quat, backend.scene_reflectivity, 0.0),
                          backend.lidar.scan(pos, quat, backend.scene_reflectivity, 0.0))
         assert backend.lidar.last_cast_count < backend.lidar.ray_count
-    finally:
-        backend.close()
 
 
 # ---------------------------------------------------------------------------------------------------------------------
@@ -569,9 +553,7 @@ def test_prism_rays_equal_bullet_rays_in_scenario2(scenario2):
 
 def test_prism_rays_equal_bullet_rays_next_to_walls_rocks_trees_and_inside_a_bush():
     world = solids_world("prism-solids", [{"type": "grass", "x": 0.6, "y": 0.1, "radius": 0.01, "height": 0.6}])
-    backend = SimBackend(world, seed=0)
-    backend.connect()
-    try:
+    with SimBackend(world, seed=0) as backend:
         assert_prisms_agree_with_bullet(backend, [
             (0, 0, 0.5, 0, 0, 0), (1, 0.5, 0.5, 0, 0, 1.0), (4, -1, 0.5, 0.05, 0.05, 2.0),
             (5.2, -3.1, 0.5, 0, 0, 0.4),            # inside the bush's foliage prism
@@ -579,30 +561,20 @@ def test_prism_rays_equal_bullet_rays_next_to_walls_rocks_trees_and_inside_a_bus
             (6.05, -3.0, 0.5, 0, 0, 0.0),           # just outside it
             (0.6, 0.1, 0.7, 0, 0, 0.0),             # straight above a grass stem
             (-3.0, 3.0, 0.5, 0, 0, 0.0)])           # 0.7 m from the tree
-    finally:
-        backend.close()
 
 
 def test_prism_rays_equal_bullet_rays_among_logs_and_in_grass_the_robot_is_bending():
-    backend = SimBackend(load_world(WORLDS / "scenario4.yaml"), seed=0)
-    backend.connect()
-    try:
+    with SimBackend(load_world(WORLDS / "scenario4.yaml"), seed=0) as backend:
         start = backend.world.start
         assert_prisms_agree_with_bullet(backend, [(start.x, start.y, 0.5, 0, 0, start.yaw),
                                                   (8, -0.5, 0.5, 0, 0, 1.3), (12, 2, 0.5, 0.01, 0, -0.4)])
-    finally:
-        backend.close()
-    backend = SimBackend(load_world(WORLDS / "test-grass.yaml"), seed=1)
-    backend.connect()
-    try:
+    with SimBackend(load_world(WORLDS / "test-grass.yaml"), seed=1) as backend:
         backend.stand()
         backend.send_velocity(0.8, 0.0, 0.2, 2.0)
         backend.sleep(1.5)
         assert backend.vegetation.active_stalk_count() > 0      # dynamic stalks exist: rays must not see them
         pos, quat = p.getBasePositionAndOrientation(backend.robot, physicsClientId=backend.client)
         assert_prisms_agree_with_bullet(backend, [(*pos, *p.getEulerFromQuaternion(quat))])
-    finally:
-        backend.close()
 
 
 def test_prism_rays_reproduce_bullets_edge_tolerance(client):
@@ -634,9 +606,7 @@ def test_sensor_inside_a_rock_casts_the_rays_that_tie_between_its_bottom_and_the
         "bounds": {"xmin": -10, "ymin": -10, "xmax": 10, "ymax": 10},
         "start": {"x": -5, "y": 0}, "goal": {"x": -8, "y": 0},
         "objects": [{"type": "rock", "x": 2, "y": 0, "radius": 3.0, "height": 1.5}]})
-    backend = SimBackend(world, seed=0)
-    backend.connect()
-    try:
+    with SimBackend(world, seed=0) as backend:
         full = Lidar(backend.client, backend.config.lidar, np.random.default_rng(5))
         ours = Lidar(backend.client, backend.config.lidar, np.random.default_rng(5))
         ours.set_prisms(PrismSet(backend.scene.prisms), backend.scene.ground)
@@ -644,8 +614,6 @@ def test_sensor_inside_a_rock_casts_the_rays_that_tie_between_its_bottom_and_the
         assert_same_scan(full.scan(*pose, backend.scene_reflectivity, 0.0),
                          ours.scan(*pose, backend.scene_reflectivity, 0.0))
         assert 0 < ours.last_cast_count < ours.ray_count     # only the downward rays through the bottom cap
-    finally:
-        backend.close()
 
 
 def test_prism_set_rejects_bad_rings_and_set_prisms_needs_the_ground(client):
@@ -659,9 +627,7 @@ def test_prism_set_rejects_bad_rings_and_set_prisms_needs_the_ground(client):
 
 
 def test_sim_backend_answers_rays_from_prisms_and_its_scans_equal_full_casts():
-    backend = SimBackend(load_world(WORLDS / "scenario2.yaml"), seed=4)
-    backend.connect()
-    try:
+    with SimBackend(load_world(WORLDS / "scenario2.yaml"), seed=4) as backend:
         assert backend.lidar.prisms is not None and backend.lidar.prisms.count == len(backend.scene.prisms) > 600
         full = Lidar(backend.client, backend.config.lidar, np.random.default_rng())
         full.rng.bit_generator.state = backend.lidar.rng.bit_generator.state
@@ -670,5 +636,3 @@ def test_sim_backend_answers_rays_from_prisms_and_its_scans_equal_full_casts():
             assert_same_scan(full.scan(pos, quat, backend.scene_reflectivity, 0.0),
                              backend.lidar.scan(pos, quat, backend.scene_reflectivity, 0.0))
             assert backend.lidar.last_cast_count == 0
-    finally:
-        backend.close()
