@@ -490,8 +490,11 @@ def test_planner_methods_follow_the_route_s_subgoal_and_the_paper_s_baselines_th
         follows_route = False           # what the DWA baseline declares
 
     planner_method, policy, classical = GoalSeen(), PolicyGoalSeen(), ClassicalGoalSeen()
-    for scorer in (planner_method, policy, classical):
-        run_trial(KinematicBackend(), (20.0, 0.0), scorer, config(), time_limit_s=0.5, handle_signals=False)
+    results = [run_trial(KinematicBackend(), (20.0, 0.0), scorer, config(), time_limit_s=0.5, handle_signals=False)
+               for scorer in (planner_method, policy, classical)]
+    route = results[0].route            # the last route, for the plot: from the robot to the goal
+    assert len(route) >= 2 and np.hypot(*(route[-1] - [20.0, 0.0])) < 0.3 and np.hypot(*route[0]) < 0.3
+    assert len(results[1].route) == 0 and len(results[2].route) == 0
     assert np.hypot(*planner_method.goals[0]) == pytest.approx(config().control.route.lookahead_m, abs=0.3)
     assert policy.goals[0] == pytest.approx([20.0, 0.0], abs=1e-6)
     assert classical.goals[0] == pytest.approx([20.0, 0.0], abs=1e-6)

@@ -61,6 +61,7 @@ class TrialResult:
     modes: (T,) per-tick mode: holonomic | nonholonomic | policy | recovery (control/recovery.py) | stopped
         (safety zeroed the command).
     scorer_ms / tick_ms: per-tick wall-clock compute times (scorer alone; whole tick without the sleep).
+    route: (P, 2) the route planner's last route (same frame as trajectory; empty when the scorer did not follow it).
     """
 
     outcome: str
@@ -80,6 +81,7 @@ class TrialResult:
     final_goal_distance_m: float = math.nan
     ticks: int = 0
     recoveries: int = 0
+    route: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
     safety_stops: dict[str, int] = field(default_factory=dict)
     log_path: str | None = None
     plot_path: str | None = None
@@ -378,7 +380,9 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
         mode_switches=mode_switches, trajectory=xy, modes=modes, scorer_ms=scorer_ms, tick_ms=tick_ms,
         message=message, scorer=getattr(scorer, "name", ""), goal_xy=tuple(goal_xy), start_xy=tuple(start_xy),
         final_goal_distance_m=goal_distance, ticks=ticks, recoveries=recovery.count, safety_stops=safety_stops,
-        log_path=str(runlog.path) if runlog.path else None)
+        log_path=str(runlog.path) if runlog.path else None,
+        route=np.array([to_frame((x, y, 0.0))[:2] for x, y in route.path]).reshape(-1, 2)
+        if math.isfinite(t_start) else np.empty((0, 2)))
     if plot and runlog.path is not None and len(xy):
         try:
             from spot_vapor.control.plot import plot_trajectory

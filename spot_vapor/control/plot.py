@@ -1,5 +1,6 @@
 """Trajectory picture of one trial: the world map (vegetation by type, start, goal) with the path coloured by the
-planner's mode each tick (holonomic / non-holonomic / end-to-end policy / safety stop). PNG, written atomically."""
+planner's mode each tick (holonomic / non-holonomic / end-to-end policy / recovery / safety stop), and the route
+planner's last route (dashed). PNG, written atomically."""
 
 from __future__ import annotations
 
@@ -37,6 +38,9 @@ def plot_trajectory(path: str | Path, result, world=None, plants=None) -> Path:
             segments = np.stack([xy[:-1], xy[1:]], axis=1)
             colours = [MODE_COLOURS.get(m, "k") for m in modes[: len(segments)]]
             ax.add_collection(LineCollection(segments, colors=colours, linewidths=2.2, zorder=6))
+        route = np.asarray(getattr(result, "route", ()), dtype=float).reshape(-1, 2)
+        if len(route) >= 2:
+            ax.plot(route[:, 0], route[:, 1], linestyle="--", color="k", linewidth=1.0, alpha=0.6, zorder=5)
         if len(xy):
             ax.plot(*xy[0], marker="o", color="k", markersize=6, zorder=7)
             ax.plot(*xy[-1], marker="X", color="k", markersize=8, zorder=7)
@@ -53,6 +57,8 @@ def plot_trajectory(path: str | Path, result, world=None, plants=None) -> Path:
                 ax.set_ylim(lo[1], hi[1])
         used = [m for m in MODE_COLOURS if m in set(modes)]
         handles = [Line2D([], [], color=MODE_COLOURS[m], linewidth=2.2, label=MODE_LABELS[m]) for m in used]
+        if len(route) >= 2:
+            handles.append(Line2D([], [], linestyle="--", color="k", linewidth=1.0, alpha=0.6, label="last route"))
         if handles:  # a second legend as an extra artist, so the world's legend (ax.legend) stays
             from matplotlib.legend import Legend
 
