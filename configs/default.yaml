@@ -70,6 +70,7 @@ control:                        # docs/control.md
     enabled: true
     lookahead_m: 4.0            # the sub-goal: the farthest point in sight up to this far along the route ...
     min_lookahead_m: 1.0        # ... and at least this far
+    subgoal_distance_m: 4.0     # a nearer sub-goal moves out on its bearing, as far as in sight, up to this
     replan_period_s: 1.0
     dense_cost: 10.0            # extra cost per metre through bushes and vines
     dense_grow_m: 0.5

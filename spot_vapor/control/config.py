@@ -131,6 +131,7 @@ class RouteConfig:
     enabled: bool = True
     lookahead_m: float = 4.0         # the sub-goal lies at most this far along the route (inside the 10 m maps) ...
     min_lookahead_m: float = 1.0     # ... and at least this far, in sight or not
+    subgoal_distance_m: float = 4.0  # a nearer sub-goal moves out on its bearing, in sight, up to this (0: off)
     replan_period_s: float = 1.0
     dense_cost: float = 10.0         # extra cost per metre through remembered bushes and vines
     dense_grow_m: float = 0.5        # dense cells are grown by this before costing
@@ -141,7 +142,7 @@ class RouteConfig:
     def validate(self):
         problems = [(k, "must be > 0") for k in ("lookahead_m", "min_lookahead_m", "replan_period_s", "blocked_cost")
                     if getattr(self, k) <= 0]
-        problems += [(k, "must be >= 0") for k in ("dense_cost", "dense_grow_m", "clearance_m")
+        problems += [(k, "must be >= 0") for k in ("dense_cost", "dense_grow_m", "clearance_m", "subgoal_distance_m")
                      if getattr(self, k) < 0]
         if self.min_lookahead_m > self.lookahead_m:
             problems.append(("min_lookahead_m", "must be <= lookahead_m"))

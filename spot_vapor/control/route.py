@@ -153,6 +153,18 @@ class RoutePlanner:
         if target == (gj, gi) and self._in_sight(frame, x, y, gj, gi, goal):
             return goal
         sx, sy = frame.center(*target)
+        reach = self.config.subgoal_distance_m
+        d = math.hypot(sx - x, sy - y)
+        if 1e-6 < d < reach and math.hypot(goal[0] - x, goal[1] - y) > reach:
+            # The critic was trained on goals metres away: a carrot 1 m off gives it little to go by. Keep the
+            # bearing and move the point out, as far as it stays in sight, up to subgoal_distance_m.
+            ux, uy = (sx - x) / d, (sy - y) / d
+            for dist in np.arange(d + frame.cell, reach + 1e-9, frame.cell):
+                px, py = x + ux * dist, y + uy * dist
+                pj, pi, inside = frame.index(px, py)
+                if not (inside and self._in_sight(frame, x, y, int(pj), int(pi), (px, py))):
+                    break
+                sx, sy = px, py
         return float(sx), float(sy)
 
     def _in_sight(self, frame, x: float, y: float, j: int, i: int, point=None) -> bool:
