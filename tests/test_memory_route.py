@@ -204,6 +204,26 @@ def test_a_goal_behind_a_trunk_close_by_is_not_the_subgoal():
     assert RoutePlanner(RouteConfig()).subgoal(FakeMemory(), 14.5, 0.0, (18.0, 0.0), now_s=0.0) == (18.0, 0.0)
 
 
+def test_a_near_subgoal_moves_out_on_its_bearing_while_it_stays_in_sight():
+    """Round a bush's corner the in-sight carrot can be 1 m off; the critic gets a point 4 m out on the same
+    bearing, or as far as it stays in sight."""
+    def memory_with_bush():
+        m = FakeMemory()
+        m.fill(m.dense, 3.0, 6.0, -3.0, 0.8)            # a bush block just ahead, open above y = 0.8
+        return m
+
+    plain = RoutePlanner(RouteConfig(subgoal_distance_m=0.0))
+    near = plain.subgoal(memory_with_bush(), 2.0, -0.5, (18.0, 0.0), 0.0)
+    planner = RoutePlanner(RouteConfig(subgoal_distance_m=4.0))
+    out = planner.subgoal(memory_with_bush(), 2.0, -0.5, (18.0, 0.0), 0.0)
+    d_near, d_out = np.hypot(near[0] - 2.0, near[1] + 0.5), np.hypot(out[0] - 2.0, out[1] + 0.5)
+    assert d_near < 3.0 and d_near < d_out <= 4.0 + 1e-9
+    bearing = lambda p: math.atan2(p[1] + 0.5, p[0] - 2.0)      # noqa: E731
+    assert bearing(out) == pytest.approx(bearing(near), abs=1e-9)
+    fj, fi, inside = memory_with_bush().frame.index(*out)
+    assert inside and planner._in_sight(memory_with_bush().frame, 2.0, -0.5, int(fj), int(fi), out)
+
+
 def test_stuck_detector_judges_displacement_against_the_command():
     from spot_vapor.control.progress import StuckDetector
 
