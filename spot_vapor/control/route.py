@@ -14,7 +14,8 @@ accumulated map (Nav2: a global costmap and planner, DWB following its path); th
   cell, that the robot can see in a straight line past bushes and solids (a carrot behind a bush's edge would
   draw the local planner straight through the bush); never nearer than ``min_lookahead_m`` along the route. The
   goal itself when the route reaches it within that and it is in sight (a goal behind a trunk 1 m ahead is not:
-  the critic would rather stand still than drive at the trunk). The goal map is drawn to it; the critic, V_a and
+  the critic would rather stand still than drive at the trunk). A sub-goal nearer than ``subgoal_distance_m``
+  then moves out on its bearing as far as it stays in sight. The goal map is drawn to it; the critic, V_a and
   the end checks are unchanged.
 
 Without a memory, or with the robot outside the memory's box, the sub-goal is the goal.
