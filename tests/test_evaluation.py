@@ -144,11 +144,15 @@ def test_a_signal_ends_an_evaluation_like_ctrl_c_keeping_finished_trials(tmp_pat
     import time
 
     out = tmp_path / "eval"
-    cmd = [sys.executable, "-m", "spot_vapor", "eval", "--methods", "goal", "--worlds", "open", "--trials", "20",
-           "--workers", "1", "--out", str(out)]
-    # preexec: start with SIGINT ignored, as a background job of a non-interactive shell does
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    args = [sys.executable, "-m", "spot_vapor", "eval", "--methods", "goal", "--worlds", "open", "--trials", "20",
+            "--workers", "1", "--out", str(out)]
+    # Start with SIGINT ignored, as a background job of a non-interactive shell does: a small launcher ignores it
+    # and execs (the disposition survives exec). Not preexec_fn: that forks this pytest process, and after the
+    # emulator tests its gRPC threads' fork handlers can abort the child before the exec.
+    launcher = ("import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+                "os.execv(sys.argv[1], sys.argv[1:])")
+    proc = subprocess.Popen([sys.executable, "-c", launcher, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
     results = out / "trials.jsonl"
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline:
