@@ -60,6 +60,18 @@ def cell_centers(n: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
     return offsets.copy(), offsets.copy()
 
 
+def on_robot_mask(x: np.ndarray, y: np.ndarray, z: np.ndarray, box: RobotBoxConfig) -> np.ndarray:
+    """(N,) bool: body-frame points inside the robot's own box (its body and legs), which no map uses."""
+    t = x.dtype.type    # compare in the points' own precision (float32 scans stay float32)
+    on_robot = x >= t(box.x_min)
+    on_robot &= x <= t(box.x_max)
+    on_robot &= y >= t(box.y_min)
+    on_robot &= y <= t(box.y_max)
+    on_robot &= z >= t(box.z_min)
+    on_robot &= z <= t(box.z_max)
+    return on_robot
+
+
 def _bin_points(points: np.ndarray, n: int, beta: float, robot_box: RobotBoxConfig):
     """Flat cell index (l * n + m), z and intensity of the points that land in the map.
 
@@ -79,14 +91,7 @@ def _bin_points(points: np.ndarray, n: int, beta: float, robot_box: RobotBoxConf
     keep &= rows < n
     keep &= cols >= 0
     keep &= cols < n
-    b = robot_box
-    on_robot = x >= f32(b.x_min)
-    on_robot &= x <= f32(b.x_max)
-    on_robot &= y >= f32(b.y_min)
-    on_robot &= y <= f32(b.y_max)
-    on_robot &= z >= f32(b.z_min)
-    on_robot &= z <= f32(b.z_max)
-    keep &= ~on_robot
+    keep &= ~on_robot_mask(x, y, z, robot_box)
     index = np.flatnonzero(keep)
     # rows, cols are small whole numbers in float32, so the flat index is exact.
     flat = (rows.take(index) * f32(n) + cols.take(index)).astype(np.intp)

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spot_vapor.perception.config import MemoryConfig, RobotBoxConfig
-from spot_vapor.perception.costmaps import INTENSITY_MAX, cell_centers
+from spot_vapor.perception.costmaps import INTENSITY_MAX, cell_centers, on_robot_mask
 
 
 @dataclass(frozen=True)
@@ -65,10 +65,7 @@ def odom_points(points: np.ndarray, x: float, y: float, yaw: float, robot_box: R
     """Body-frame LiDAR points (N, 4) -> odom x (K,), y (K,), body z (K,), intensity (K,) of the finite points
     outside the robot's own box (the same points the cost maps use)."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 4)
-    b = robot_box
-    on_robot = ((p[:, 0] >= b.x_min) & (p[:, 0] <= b.x_max) & (p[:, 1] >= b.y_min) & (p[:, 1] <= b.y_max)
-                & (p[:, 2] >= b.z_min) & (p[:, 2] <= b.z_max))
-    keep = np.isfinite(p[:, :3]).all(axis=1) & ~on_robot
+    keep = np.isfinite(p[:, :3]).all(axis=1) & ~on_robot_mask(p[:, 0], p[:, 1], p[:, 2], robot_box)
     p = p[keep]
     c, s = math.cos(yaw), math.sin(yaw)
     return x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1], p[:, 2], p[:, 3]
