@@ -182,7 +182,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
     planner = Planner(ctl, config.perception.cell_size_m)
     context = ContextSwitch(ctl.context, config.perception.cell_size_m)
     route = RoutePlanner(ctl.route)
-    recovery = Recovery(ctl.recovery, 1.0 / ctl.rate_hz)
+    recovery = Recovery(ctl.recovery, 1.0 / ctl.rate_hz, config.perception.robot_box)
     safety = Safety(ctl)
     entrapment = EntrapmentDetector(window_s=ctl.entrapment_window_s)
     policy = is_policy(scorer)

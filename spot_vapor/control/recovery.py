@@ -22,13 +22,11 @@ import numpy as np
 from spot_vapor.control.config import RecoveryConfig
 from spot_vapor.control.progress import StuckDetector
 
-BODY_HALF_LENGTH_M = 0.55
-BODY_HALF_WIDTH_M = 0.3
-
-
 class Recovery:
-    def __init__(self, config: RecoveryConfig, dt_s: float):
+    def __init__(self, config: RecoveryConfig, dt_s: float, robot_box):
+        """``robot_box``: perception's RobotBoxConfig, the body's extent (its x_max / y_max bound the strip)."""
         self.config = config
+        self.half_length_m, self.half_width_m = float(robot_box.x_max), float(robot_box.y_max)
         self.detector = StuckDetector(config.stuck_window_s, config.stuck_fraction, dt_s)
         self.reset()
 
@@ -69,8 +67,8 @@ class Recovery:
     def _ahead_points(self, state, heading: np.ndarray) -> np.ndarray:
         """(K, 2) odom points covering the strip ahead of the body in body-frame direction ``heading``."""
         depth = np.arange(0.0, self.config.mark_depth_m + 1e-9, 0.1)
-        width = np.arange(-BODY_HALF_WIDTH_M, BODY_HALF_WIDTH_M + 1e-9, 0.1)
-        reach = BODY_HALF_LENGTH_M if abs(heading[0]) >= abs(heading[1]) else BODY_HALF_WIDTH_M
+        width = np.arange(-self.half_width_m, self.half_width_m + 1e-9, 0.1)
+        reach = self.half_length_m if abs(heading[0]) >= abs(heading[1]) else self.half_width_m
         d, w = np.meshgrid(reach + depth, width, indexing="ij")
         bx = d * heading[0] - w * heading[1]
         by = d * heading[1] + w * heading[0]
