@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from spot_vapor.validation import at_least, non_negative, positive, within
+
 
 @dataclass
 class VelocityLimits:
@@ -24,11 +26,7 @@ class VelocityLimits:
         problems = []
         if not self.vx_min <= 0.0 < self.vx_max:
             problems.append(("vx_min", "need vx_min <= 0 < vx_max"))
-        if self.vy_max <= 0:
-            problems.append(("vy_max", "must be > 0"))
-        if self.wz_max <= 0:
-            problems.append(("wz_max", "must be > 0"))
-        return problems
+        return problems + positive(self, "vy_max", "wz_max")
 
 
 @dataclass
@@ -45,14 +43,8 @@ class WindowConfig:
     samples_wz: int = 11
 
     def validate(self):
-        problems = []
-        for name in ("linear_accel", "angular_accel", "dt_s"):
-            if getattr(self, name) <= 0:
-                problems.append((name, "must be > 0"))
-        for name in ("samples_vx", "samples_vy", "samples_wz"):
-            if getattr(self, name) < 2:
-                problems.append((name, "must be >= 2"))
-        return problems
+        return positive(self, "linear_accel", "angular_accel", "dt_s") + \
+            at_least(self, 2, "samples_vx", "samples_vy", "samples_wz")
 
 
 @dataclass
@@ -80,21 +72,11 @@ class ContextConfig:
     no_intensity: str = "stability"
 
     def validate(self):
-        problems = []
-        if self.gamma < 0:
-            problems.append(("gamma", "must be >= 0"))
-        if self.radius_m <= 0:
-            problems.append(("radius_m", "must be > 0"))
+        problems = non_negative(self, "gamma") + positive(self, "radius_m")
         if not 0.0 <= self.intensity_low <= self.intensity_high <= 1.0:
             problems.append(("intensity_low", "need 0 <= intensity_low <= intensity_high <= 1"))
-        if self.intensity_max <= 0:
-            problems.append(("intensity_max", "must be > 0"))
-        if not 0.0 < self.min_fraction <= 1.0:
-            problems.append(("min_fraction", "must be within (0, 1]"))
-        if self.min_cells < 1:
-            problems.append(("min_cells", "must be >= 1"))
-        if self.min_dwell_s < 0:
-            problems.append(("min_dwell_s", "must be >= 0"))
+        problems += positive(self, "intensity_max") + within(self, 0, 1, "min_fraction", bounds="(]") + \
+            at_least(self, 1, "min_cells") + non_negative(self, "min_dwell_s")
         if self.no_intensity not in ("stability", "nonholonomic"):
             problems.append(("no_intensity", "expected 'stability' or 'nonholonomic'"))
         return problems
@@ -112,16 +94,8 @@ class AdmissibleConfig:
     footprint_radius_m: float = 0.28     # ... each this big: Spot's 1.1 x 0.5 m body plus 3 cm
 
     def validate(self):
-        problems = []
-        if not 0.0 < self.solid_intensity <= 1.0:
-            problems.append(("solid_intensity", "must be within (0, 1]"))
-        if self.footprint_circles < 1:
-            problems.append(("footprint_circles", "must be >= 1"))
-        if self.footprint_half_length_m < 0:
-            problems.append(("footprint_half_length_m", "must be >= 0"))
-        if self.footprint_radius_m <= 0:
-            problems.append(("footprint_radius_m", "must be > 0"))
-        return problems
+        return within(self, 0, 1, "solid_intensity", bounds="(]") + at_least(self, 1, "footprint_circles") + \
+            non_negative(self, "footprint_half_length_m") + positive(self, "footprint_radius_m")
 
 
 @dataclass
@@ -140,15 +114,11 @@ class RouteConfig:
     hysteresis: float = 0.2          # the last route's cells cost this fraction less at the next replan
 
     def validate(self):
-        problems = [(k, "must be > 0") for k in ("lookahead_m", "min_lookahead_m", "replan_period_s", "blocked_cost")
-                    if getattr(self, k) <= 0]
-        problems += [(k, "must be >= 0") for k in ("dense_cost", "dense_grow_m", "clearance_m", "subgoal_distance_m")
-                     if getattr(self, k) < 0]
+        problems = positive(self, "lookahead_m", "min_lookahead_m", "replan_period_s", "blocked_cost") + \
+            non_negative(self, "dense_cost", "dense_grow_m", "clearance_m", "subgoal_distance_m")
         if self.min_lookahead_m > self.lookahead_m:
             problems.append(("min_lookahead_m", "must be <= lookahead_m"))
-        if not 0.0 <= self.hysteresis < 1.0:
-            problems.append(("hysteresis", "must be within [0, 1)"))
-        return problems
+        return problems + within(self, 0, 1, "hysteresis", bounds="[)")
 
 
 @dataclass
@@ -163,13 +133,8 @@ class RecoveryConfig:
     mark_depth_m: float = 0.6        # and remember this deep a strip ahead of the body as dense
 
     def validate(self):
-        problems = [(k, "must be > 0") for k in ("stuck_window_s", "backup_speed_m_s", "backup_s")
-                    if getattr(self, k) <= 0]
-        if not 0.0 < self.stuck_fraction < 1.0:
-            problems.append(("stuck_fraction", "must be within (0, 1)"))
-        if self.mark_depth_m < 0:
-            problems.append(("mark_depth_m", "must be >= 0"))
-        return problems
+        return positive(self, "stuck_window_s", "backup_speed_m_s", "backup_s") + \
+            within(self, 0, 1, "stuck_fraction", bounds="()") + non_negative(self, "mark_depth_m")
 
 
 @dataclass
@@ -178,7 +143,7 @@ class SafetyConfig:
     max_scan_age_s: float = 0.5      # older scan (or none yet) -> zero velocity
 
     def validate(self):
-        return [(k, "must be > 0") for k in ("max_state_age_s", "max_scan_age_s") if getattr(self, k) <= 0]
+        return positive(self, "max_state_age_s", "max_scan_age_s")
 
 
 @dataclass
@@ -198,10 +163,8 @@ class DwaConfig:
     mode: str = "nonholonomic"
 
     def validate(self):
-        problems = [(k, "must be > 0") for k in ("horizon_s", "sim_rate_hz", "robot_radius_m", "clearance_max_m")
-                    if getattr(self, k) <= 0]
-        problems += [(k, "must be >= 0") for k in ("heading_weight", "clearance_weight", "speed_weight",
-                                                   "obstacle_height_m") if getattr(self, k) < 0]
+        problems = positive(self, "horizon_s", "sim_rate_hz", "robot_radius_m", "clearance_max_m") + \
+            non_negative(self, "heading_weight", "clearance_weight", "speed_weight", "obstacle_height_m")
         if self.mode not in ("nonholonomic", "context"):
             problems.append(("mode", "expected 'nonholonomic' or 'context'"))
         return problems
@@ -235,10 +198,7 @@ class ControlConfig:
             problems.append(("command_duration_s", "must be within 0.3..0.6 s"))
         if not (self.goal_tolerance_m > 0 and math.isfinite(self.goal_tolerance_m)):
             problems.append(("goal_tolerance_m", "must be > 0"))
-        if self.time_limit_s <= 0:
-            problems.append(("time_limit_s", "must be > 0"))
-        if self.entrapment_window_s <= 0:
-            problems.append(("entrapment_window_s", "must be > 0"))
+        problems += positive(self, "time_limit_s", "entrapment_window_s")
         if not 0.0 <= self.decision_period_s <= self.command_duration_s + 1e-9:
             problems.append(("decision_period_s", "must be within 0..command_duration_s"))
         return problems
