@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from spot_vapor.validation import at_least, non_negative, positive, within
+
 
 ALGORITHMS = ("cql-sac", "iql", "bc")
 ABLATIONS = ("none", "no-attention", "no-proprio")
@@ -30,15 +32,12 @@ class NetworkConfig:
     goal_contrast: float = 3.0
 
     def validate(self):
-        problems = []
-        if self.goal_contrast <= 0:
-            problems.append(("goal_contrast", "must be > 0"))
+        problems = positive(self, "goal_contrast")
         for name in ("proprio_hidden", "action_hidden", "head_hidden"):
             sizes = getattr(self, name)
             if not sizes or any(s < 1 for s in sizes):
                 problems.append((name, "must be a non-empty list of positive layer sizes"))
-        if self.cbam_reduction < 1:
-            problems.append(("cbam_reduction", "must be >= 1"))
+        problems += at_least(self, 1, "cbam_reduction")
         if self.spatial_kernel < 1 or self.spatial_kernel % 2 == 0:
             problems.append(("spatial_kernel", "must be an odd integer >= 1"))
         if not self.log_std_min < self.log_std_max:
@@ -70,19 +69,12 @@ class CQLConfig:
     bc_steps: int = 0                 # actor trained by behaviour cloning for the first N updates (CORL option)
 
     def validate(self):
-        problems = []
-        for name in ("actor_lr", "critic_lr", "alpha_lr", "cql_temp"):
-            if getattr(self, name) <= 0:
-                problems.append((name, "must be > 0"))
+        problems = positive(self, "actor_lr", "critic_lr", "alpha_lr", "cql_temp")
         if not 0 < self.tau <= 1:
             problems.append(("tau", "must be in (0, 1]"))
         if self.cql_alpha < 0:
             problems.append(("cql_alpha", "must be >= 0 (0 is plain SAC)"))
-        if self.cql_n_actions < 1:
-            problems.append(("cql_n_actions", "must be >= 1"))
-        if self.bc_steps < 0:
-            problems.append(("bc_steps", "must be >= 0"))
-        return problems
+        return problems + at_least(self, 1, "cql_n_actions") + non_negative(self, "bc_steps")
 
 
 @dataclass
@@ -102,9 +94,7 @@ class IQLConfig:
         problems = []
         if not 0 < self.expectile < 1:
             problems.append(("expectile", "must be in (0, 1)"))
-        for name in ("actor_lr", "critic_lr", "value_lr", "beta", "max_weight"):
-            if getattr(self, name) <= 0:
-                problems.append((name, "must be > 0"))
+        problems += positive(self, "actor_lr", "critic_lr", "value_lr", "beta", "max_weight")
         if not 0 < self.tau <= 1:
             problems.append(("tau", "must be in (0, 1]"))
         if not self.value_hidden or any(s < 8 for s in self.value_hidden):
@@ -120,9 +110,7 @@ class BCConfig:
     loss: str = "mse"                 # "mse" on the tanh mean, or "gaussian" log-likelihood
 
     def validate(self):
-        problems = []
-        if self.lr <= 0:
-            problems.append(("lr", "must be > 0"))
+        problems = positive(self, "lr")
         if self.loss not in ("mse", "gaussian"):
             problems.append(("loss", "must be 'mse' or 'gaussian'"))
         return problems
@@ -143,10 +131,7 @@ class TrainConfig:
     mirror_augment: bool = True
 
     def validate(self):
-        problems = []
-        for name in ("updates", "checkpoint_every", "log_every", "threads"):
-            if getattr(self, name) < 1:
-                problems.append((name, "must be >= 1"))
+        problems = at_least(self, 1, "updates", "checkpoint_every", "log_every", "threads")
         if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
             problems.append(("device", "must be 'cpu', 'cuda' or 'cuda:N'"))
         return problems
@@ -183,26 +168,15 @@ class WanderConfig:
     bounds_margin_m: float = 1.0     # head back inside the world when this close to its edge
 
     def validate(self):
-        problems = []
-        for name in ("ou_theta", "smoothing_s", "seek_gain", "waypoint_min_m", "waypoint_reached_m", "mode_mean_s",
-                     "stuck_window_s", "recovery_s"):
-            if getattr(self, name) <= 0:
-                problems.append((name, "must be > 0"))
+        problems = positive(self, "ou_theta", "smoothing_s", "seek_gain", "waypoint_min_m", "waypoint_reached_m",
+                            "mode_mean_s", "stuck_window_s", "recovery_s")
         if any(s < 0 for s in self.ou_sigma):
             problems.append(("ou_sigma", "must be >= 0"))
-        if not 0.0 <= self.seek_fraction <= 1.0:
-            problems.append(("seek_fraction", "must be within [0, 1]"))
-        if not 0.0 <= self.route_fraction <= 1.0:
-            problems.append(("route_fraction", "must be within [0, 1]"))
-        if not 0.0 <= self.strafe_prob <= 1.0:
-            problems.append(("strafe_prob", "must be within [0, 1]"))
-        if not 0.0 < self.stuck_fraction < 1.0:
-            problems.append(("stuck_fraction", "must be within (0, 1)"))
+        problems += within(self, 0, 1, "seek_fraction", "route_fraction", "strafe_prob") + \
+            within(self, 0, 1, "stuck_fraction", bounds="()")
         if self.waypoint_max_m < self.waypoint_min_m:
             problems.append(("waypoint_max_m", "must be >= waypoint_min_m"))
-        if self.bounds_margin_m < 0:
-            problems.append(("bounds_margin_m", "must be >= 0"))
-        return problems
+        return problems + non_negative(self, "bounds_margin_m")
 
 
 @dataclass
@@ -232,17 +206,13 @@ class OperatorConfig:
     recovery_s: float = 1.5
 
     def validate(self):
-        problems = [(k, "must be > 0") for k in ("cell_m", "blocked_cost", "waypoint_min_m", "waypoint_timeout_s",
-                                                 "lookahead_m", "turn_gain", "cruise_vx", "noise_theta",
-                                                 "explore_s", "stuck_window_s", "recovery_s")
-                    if getattr(self, k) <= 0]
-        problems += [(k, "must be >= 0") for k in ("clearance_m", "bush_cost", "vine_cost", "grass_cost",
-                                                   "turn_penalty", "explore_rate_per_s") if getattr(self, k) < 0]
+        problems = positive(self, "cell_m", "blocked_cost", "waypoint_min_m", "waypoint_timeout_s", "lookahead_m",
+                            "turn_gain", "cruise_vx", "noise_theta", "explore_s", "stuck_window_s", "recovery_s") + \
+            non_negative(self, "clearance_m", "bush_cost", "vine_cost", "grass_cost", "turn_penalty",
+                         "explore_rate_per_s")
         if self.waypoint_max_m < self.waypoint_min_m:
             problems.append(("waypoint_max_m", "must be >= waypoint_min_m"))
-        if not 0.0 <= self.route_fraction <= 1.0:
-            problems.append(("route_fraction", "must be within [0, 1]"))
-        return problems
+        return problems + within(self, 0, 1, "route_fraction")
 
 
 @dataclass
@@ -264,11 +234,7 @@ class CollectConfig:
             problems.append(("driver", "expected 'wander' or 'operator'"))
         if not 1.0 <= self.command_rate_hz <= 50.0:
             problems.append(("command_rate_hz", "must be within 1..50 Hz"))
-        if self.command_duration_s <= 0:
-            problems.append(("command_duration_s", "must be > 0"))
-        if self.flush_interval_s <= 0:
-            problems.append(("flush_interval_s", "must be > 0"))
-        return problems
+        return problems + positive(self, "command_duration_s", "flush_interval_s")
 
 
 @dataclass
@@ -308,20 +274,15 @@ class RewardConfig:
     collision_penalty: float = 150.0
 
     def validate(self):
-        problems = []
-        if self.d_th_m <= 0:
-            problems.append(("d_th_m", "must be > 0"))
+        problems = positive(self, "d_th_m")
         if not all(r > 0 for r in self.veg_radii_m) or list(self.veg_radii_m) != sorted(self.veg_radii_m):
             problems.append(("veg_radii_m", "must be positive and increasing"))
         if not self.eta[0] > self.eta[1] > self.eta[2] >= 0:
             problems.append(("eta", "need eta1 > eta2 > eta3 >= 0 (the paper's ordering)"))
-        if self.epsilon < 0:
-            problems.append(("epsilon", "must be >= 0"))
+        problems += non_negative(self, "epsilon")
         if self.collision_penalty < 0:
             problems.append(("collision_penalty", "must be >= 0 (it is subtracted)"))
-        if self.progress_weight < 0:
-            problems.append(("progress_weight", "must be >= 0"))
-        return problems
+        return problems + non_negative(self, "progress_weight")
 
 
 @dataclass
@@ -349,15 +310,10 @@ class DatasetConfig:
     on_bad_log: str = "skip"
 
     def validate(self):
-        problems = []
-        if self.episodes_per_run < 1:
-            problems.append(("episodes_per_run", "must be >= 1"))
+        problems = at_least(self, 1, "episodes_per_run")
         if not 0 < self.goal_min_m < self.goal_max_m:
             problems.append(("goal_min_m", "need 0 < goal_min_m < goal_max_m"))
-        if self.max_episode_ticks < 2:
-            problems.append(("max_episode_ticks", "must be >= 2"))
-        if self.ticks_per_transition < 1:
-            problems.append(("ticks_per_transition", "must be >= 1"))
+        problems += at_least(self, 2, "max_episode_ticks") + at_least(self, 1, "ticks_per_transition")
         if self.action_scale is not None and not all(s > 0 for s in self.action_scale):
             problems.append(("action_scale", "must be > 0"))
         if self.on_bad_log not in ("skip", "error"):
