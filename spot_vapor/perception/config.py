@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from spot_vapor.validation import at_least, non_negative, positive, within
+
 
 @dataclass
 class RobotBoxConfig:
@@ -45,19 +47,13 @@ class MemoryConfig:
     shadow_m: float = 1.0            # unseen cells this far behind a dense return count as dense too
 
     def validate(self):
-        problems = [(k, "must be > 0") for k in ("margin_m", "low_max_m") if getattr(self, k) <= 0]
-        if self.shadow_m < 0:
-            problems.append(("shadow_m", "must be >= 0"))
+        problems = positive(self, "margin_m", "low_max_m") + non_negative(self, "shadow_m")
         if not 0.0 <= self.low_min_m < self.low_max_m:
             problems.append(("low_min_m", "must be within 0..low_max_m"))
-        for k in ("solid_intensity", "dense_intensity"):
-            if not 0.0 < getattr(self, k) <= 1.0:
-                problems.append((k, "must be within (0, 1]"))
+        problems += within(self, 0, 1, "solid_intensity", "dense_intensity", bounds="(]")
         if self.dense_intensity >= self.solid_intensity:
             problems.append(("dense_intensity", "must be < solid_intensity"))
-        if self.min_solid_hits < 1:
-            problems.append(("min_solid_hits", "must be >= 1"))
-        return problems
+        return problems + at_least(self, 1, "min_solid_hits")
 
 
 @dataclass
@@ -87,14 +83,7 @@ class PerceptionConfig:
         problems = []
         if self.map_size < 2 or self.map_size % 2:
             problems.append(("map_size", "must be an even integer >= 2"))
-        if self.cell_size_m <= 0:
-            problems.append(("cell_size_m", "must be > 0"))
-        if self.goal_weight <= 0:
-            problems.append(("goal_weight", "must be > 0"))
-        if self.intensity_full_scale <= 0:
-            problems.append(("intensity_full_scale", "must be > 0"))
-        if self.height_full_scale_m <= 0:
-            problems.append(("height_full_scale_m", "must be > 0"))
+        problems += positive(self, "cell_size_m", "goal_weight", "intensity_full_scale", "height_full_scale_m")
         if self.stability_min_samples < 2:
             problems.append(("stability_min_samples", "must be >= 2 (a variance needs two samples)"))
         if self.stability_window < self.stability_min_samples:
