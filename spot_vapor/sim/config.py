@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from spot_vapor.validation import at_least, non_negative, positive
+
 
 @dataclass
 class LocomotionConfig:
@@ -17,7 +19,7 @@ class LocomotionConfig:
     max_command_duration_s: float = 5.0  # longer commands are rejected, like the SDK's "too distant" end time
 
     def validate(self):
-        return [(k, "must be > 0") for k, v in vars(self).items() if v <= 0]
+        return positive(self, *vars(self))
 
 
 @dataclass
@@ -38,27 +40,16 @@ class LidarConfig:
     falloff_exponent: float = 0.5    # ... then (falloff_start_m / r) ** falloff_exponent
 
     def validate(self):
-        problems = []
-        if self.rings < 1:
-            problems.append(("rings", "must be >= 1"))
-        if self.azimuth_count < 1:
-            problems.append(("azimuth_count", "must be >= 1"))
-        if self.rate_hz <= 0:
-            problems.append(("rate_hz", "must be > 0"))
+        problems = at_least(self, 1, "rings", "azimuth_count") + positive(self, "rate_hz")
         if not 0 < self.vertical_fov_deg < 180:
             problems.append(("vertical_fov_deg", "must be in (0, 180)"))
-        if self.min_range_m < 0:
-            problems.append(("min_range_m", "must be >= 0"))
+        problems += non_negative(self, "min_range_m")
         if self.max_range_m <= self.min_range_m:
             problems.append(("max_range_m", "must be > min_range_m"))
-        for name in ("range_noise_m", "intensity_noise", "falloff_exponent"):
-            if getattr(self, name) < 0:
-                problems.append((name, "must be >= 0"))
+        problems += non_negative(self, "range_noise_m", "intensity_noise", "falloff_exponent")
         if not 0 <= self.incidence_floor <= 1:
             problems.append(("incidence_floor", "must be in [0, 1]"))
-        if self.falloff_start_m <= 0:
-            problems.append(("falloff_start_m", "must be > 0"))
-        return problems
+        return problems + positive(self, "falloff_start_m")
 
 
 @dataclass
@@ -75,10 +66,9 @@ class PowerConfig:
     filter_time_s: float = 0.2       # low-pass of the reported current, like a battery monitor
 
     def validate(self):
-        problems = [(k, "must be > 0") for k in ("voltage_v", "efficiency") if getattr(self, k) <= 0]
-        problems += [(k, "must be >= 0") for k in ("idle_current_a", "walking_power_w", "joint_power_scale",
-                                                  "drive_power_scale", "accel_power_scale", "filter_time_s") if getattr(self, k) < 0]
-        return problems
+        return positive(self, "voltage_v", "efficiency") + \
+            non_negative(self, "idle_current_a", "walking_power_w", "joint_power_scale", "drive_power_scale",
+                         "accel_power_scale", "filter_time_s")
 
 
 @dataclass
@@ -93,7 +83,7 @@ class DriveConfig:
     erp: float = 0.2
 
     def validate(self):
-        return [(k, "must be > 0") for k, v in vars(self).items() if v <= 0]
+        return positive(self, *vars(self))
 
 
 @dataclass
@@ -109,7 +99,7 @@ class GaitConfig:
     ramp_per_s: float = 4.0
 
     def validate(self):
-        return [(k, "must be > 0") for k, v in vars(self).items() if v <= 0]
+        return positive(self, *vars(self))
 
 
 @dataclass
@@ -148,8 +138,7 @@ class VegetationConfig:
 
     def validate(self):
         may_be_zero = ("bush_clear_base_m",)
-        return [(k, "must be > 0") for k, v in vars(self).items() if v <= 0 and k not in may_be_zero] + \
-            [(k, "must be >= 0") for k in may_be_zero if getattr(self, k) < 0]
+        return positive(self, *(k for k in vars(self) if k not in may_be_zero)) + non_negative(self, *may_be_zero)
 
 
 @dataclass
@@ -163,4 +152,4 @@ class SimConfig:
     vegetation: VegetationConfig = field(default_factory=VegetationConfig)
 
     def validate(self):
-        return [("physics_hz", "must be >= 240")] if self.physics_hz < 240 else []
+        return at_least(self, 240, "physics_hz")
