@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from spot_vapor.validation import positive
+
 
 @dataclass
 class SpotBackendConfig:
@@ -28,11 +30,8 @@ class SpotBackendConfig:
     point_cloud_source: str = "velodyne-point-cloud"
 
     def validate(self):
-        problems = []
-        for name in ("rpc_timeout_s", "time_sync_timeout_s", "estop_timeout_s", "max_command_duration_s", "max_vx",
-                     "max_vy", "max_wz", "scan_wait_s", "stale_scan_s"):
-            if getattr(self, name) <= 0:
-                problems.append((name, "must be > 0"))
+        problems = positive(self, "rpc_timeout_s", "time_sync_timeout_s", "estop_timeout_s", "max_command_duration_s",
+                            "max_vx", "max_vy", "max_wz", "scan_wait_s", "stale_scan_s")
         if not 0 < self.max_command_duration_s <= 1.0:
             problems.append(("max_command_duration_s", "must be within (0, 1] s so a dead controller stops the robot"))
         if not 0 <= self.velodyne_port <= 65535:
