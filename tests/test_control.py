@@ -573,3 +573,22 @@ def test_run_log_survives_a_torn_last_line_and_never_overwrites(tmp_path):
     bad.write_text('{"type":"header","format":"something-else/1"}\n')
     with pytest.raises(ConfigError, match="other.jsonl"):
         read_run_log(bad)
+
+
+def test_suggested_gamma_clears_every_bare_ground_reading_and_the_margin_over_its_p95():
+    """docs/control.md's calibration rule: Gamma = 1.5 x the highest bare-ground p95 of |S_p|, raised above the
+    highest bare-ground |S_p| seen at all, rounded up to a 0.05 step. Vine readings never move it."""
+    from spot_vapor.control.calibration import suggest_gamma
+
+    def result(world, p95, peak):
+        return {"world": world, "norm_p95": p95, "norm_max": peak}
+
+    vines = result("test-vine", 73.0, 120.0)
+    # The documented measurement: p95 0.55 (1.5 x -> 0.83), a 0.92 peak on turning from standing -> 0.95.
+    assert suggest_gamma([result("test-bare", 0.55, 0.92), result("test-bush", 0.35, 0.6), vines]) == 0.95
+    # Without a high peak the margin over p95 decides: 1.5 x 0.4 = 0.6 -> the next step above, 0.65.
+    assert suggest_gamma([result("test-bare", 0.4, 0.5), vines]) == 0.65
+    # The bush world's bare start area counts as bare ground.
+    assert suggest_gamma([result("test-bare", 0.2, 0.3), result("test-bush", 0.3, 1.31), vines]) == 1.35
+    with pytest.raises(ValueError, match="bare-ground"):
+        suggest_gamma([vines])

@@ -4,9 +4,10 @@ For each bundled test world (robot starting on bare ground, in grass, in bushes,
 driven through a fixed command pattern (walk, then walk while turning — the motion that entangles vines) with the
 real SimBackend, Perception (shipped stability PCA) and ContextSwitch. Per world it reports the distribution of
 |S_p| = sqrt(s1^2 + s2^2) once the stability window is full, the fraction of A_2 cells in the intensity band, and
-how often condition C holds at a given Gamma. ``suggest_gamma`` sets Gamma to GAMMA_MARGIN x the highest
-95th percentile of |S_p| on bare ground (where nothing may trigger it whatever the intensities); grass is kept off
-by the intensity part (its returns are too dim), which the table verifies.
+how often condition C holds at a given Gamma. ``suggest_gamma`` applies docs/control.md's rule: GAMMA_MARGIN x
+the highest 95th percentile of |S_p| on bare ground (where nothing may trigger it whatever the intensities), raised
+above the highest bare-ground |S_p| seen at all (the first second of turning from standing), rounded up to
+GAMMA_STEP. Grass is kept off by the intensity part (its returns are too dim), which the table verifies.
 
     python -m spot_vapor.control.calibration [--seeds 0 1 2]    # prints JSON; figures go into docs/control.md
 """
@@ -27,7 +28,11 @@ PATTERNS = {
 OFF_WORLDS = ("test-bare", "test-grass")
 ON_WORLDS = ("test-vine", "test-bush")
 WORLDS = OFF_WORLDS + ON_WORLDS
-GAMMA_MARGIN = 1.5   # Gamma = margin x the highest bare-ground 95th percentile of |S_p|
+GAMMA_MARGIN = 1.5   # Gamma = margin x the highest bare-ground 95th percentile of |S_p| ...
+GAMMA_STEP = 0.05    # ... at least the highest bare-ground |S_p|, rounded up to this step
+# Where the robot stays on bare ground: test-bare, and test-bush, whose start is 1 m short of the bushes (they fill
+# A_2, so the intensity part holds there and only |S_p| keeps C off).
+BARE_GROUND_WORLDS = ("test-bare", "test-bush")
 
 
 def measure_context(world_name: str, config, seed: int = 0, pattern=PATTERNS["walk-then-turn"]) -> dict:
@@ -74,7 +79,13 @@ def condition_rate(result: dict, gamma: float) -> float:
 
 
 def suggest_gamma(results: list[dict]) -> float:
-    return GAMMA_MARGIN * max(r["norm_p95"] for r in results if r["world"] == "test-bare")
+    """Gamma from measure_context results: above every bare-ground |S_p| seen, and GAMMA_MARGIN above its p95."""
+    bare = [r for r in results if r["world"] in BARE_GROUND_WORLDS]
+    if not bare:
+        raise ValueError(f"no bare-ground measurement ({', '.join(BARE_GROUND_WORLDS)}) to calibrate Gamma on")
+    gamma = max(GAMMA_MARGIN * max(r["norm_p95"] for r in bare), max(r["norm_max"] for r in bare))
+    # Strictly above: the next step up, so the highest bare-ground reading itself does not trigger C.
+    return round((math.floor(gamma / GAMMA_STEP + 1e-9) + 1) * GAMMA_STEP, 10)
 
 
 def calibrate(config, seeds=(0,), patterns=tuple(PATTERNS)) -> dict:
