@@ -54,7 +54,8 @@ def test_every_table_one_method_has_a_shipped_model_that_scores(name):
     "trunk): it scores driving straight at a tree 2 m (and 1.2 m) ahead above turning past it. In the loop the "
     "planner's admissible-velocity cut keeps Spot off the trunk (next test). A critic trained on the "
     "operator's and the wanderer's logs together for 10,000 updates learns its data's crashes but ranks this "
-    "observation inconsistently from checkpoint to checkpoint (docs/results/vapor-mix; not shipped)."))
+    "observation inconsistently from checkpoint to checkpoint; one trained without CQL importance weights ranks "
+    "it right but drives worse in the loop (docs/results/vapor-mix, eval-nois6k; neither shipped)."))
 def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it():
     config = load_config()
     obs = _tree_ahead_observation(config)
