@@ -207,3 +207,68 @@ def test_collect_with_the_operator_records_who_drove(tmp_path):
     assert summaries[0].error is None and is_complete(run_path(tmp_path, 0))
     header = read_rawlog(run_path(tmp_path, 0)).header
     assert header["info"]["driver"] == "operator"
+
+
+def _near_miss_drive(contact_fraction: float, seconds: float = 8.0):
+    """The operator with near misses on, in the real simulator, the tree of test-tree-ahead 1.3 m ahead of its front:
+    (closest front-to-surface gap reached, solid touched?, near misses started)."""
+    from spot_vapor.config import Config, from_dict
+    from spot_vapor.driver.sim_backend import SimBackend
+    from spot_vapor.learning.operator import FRONT_REACH_M, Operator
+    from spot_vapor.sim.world import expand_world, load_world
+
+    config = from_dict(Config, {"learning": {"collect": {"operator": {
+        "noise_sigma": [0, 0, 0], "explore_rate_per_s": 0, "near_miss_rate_per_s": 5.0,
+        "near_miss_contact_fraction": contact_fraction}}}})
+    world = load_world("test-tree-ahead")
+    tree = world.objects[0]
+    op = Operator(config.learning.collect.operator, config.control.limits, world, expand_world(world),
+                  np.random.default_rng(0), 0.1)
+    closest, touched = math.inf, False
+    with SimBackend(world, config.sim, seed=0) as backend:
+        backend.stand()
+        for _ in range(int(seconds / 0.1)):
+            state = backend.read_state()
+            touched |= state.solid_contact is not None
+            closest = min(closest, math.hypot(state.x - tree.x, state.y - tree.y) - tree.radius - FRONT_REACH_M)
+            backend.send_velocity(*op.command(state), 0.5)
+            backend.sleep(0.1)
+    return closest, touched, op.near_misses
+
+
+def test_operator_near_misses_head_for_a_trunk_and_swerve_close_to_it():
+    closest, touched, started = _near_miss_drive(contact_fraction=0.0)
+    assert started >= 1 and not touched
+    assert closest < 1.0          # it went for the tree (1.3 m at the start) and turned away only near it
+
+
+def test_operator_near_misses_sometimes_touch_the_trunk():
+    _, touched, started = _near_miss_drive(contact_fraction=1.0)
+    assert started >= 1 and touched
+
+
+def test_operator_without_near_misses_drives_as_before():
+    """Near misses off (the default) draw no random numbers: the operator's earlier collections replay exactly."""
+    from spot_vapor.learning.config import OperatorConfig
+    from spot_vapor.learning.operator import Operator
+    from spot_vapor.sim.world import expand_world, load_world
+
+    world = load_world("scenario2")
+    plants = expand_world(world)
+    op = Operator(OperatorConfig(), VelocityLimits(), world, plants, np.random.default_rng(4), 0.1)
+    assert len(op.trunks) > 0
+    cmds = _drive(op, 200)[0]
+    # what this drive summed to before near misses existed (the code at c4004ce)
+    np.testing.assert_allclose(cmds.sum(0), [954.5868410806589, 24.813244235245218, 30.040075655649574], rtol=1e-9)
+    assert op.near_misses == 0
+
+
+def test_collect_near_misses_need_the_operator_and_a_sane_swerve(tmp_path, capsys):
+    from spot_vapor.cli import main
+    from spot_vapor.learning.config import OperatorConfig
+
+    assert main(["collect", "--worlds", "1", "--minutes", "0.1", "--out", str(tmp_path / "w"),
+                 "--near-misses", "0.5"]) == 2
+    assert "--near-misses" in capsys.readouterr().err and not (tmp_path / "w").exists()
+    problems = dict(OperatorConfig(near_miss_swerve_s=(2.0, 1.0), near_miss_contact_fraction=1.5).validate())
+    assert set(problems) == {"near_miss_swerve_s", "near_miss_contact_fraction"}

@@ -1,7 +1,9 @@
-"""`spot-vapor collect --backend sim --worlds N --minutes M [--seed S] --out DIR [--workers W] [--driver D]`.
+"""`spot-vapor collect --backend sim --worlds N --minutes M [--seed S] --out DIR [--workers W] [--driver D]
+[--near-misses RATE]`.
 
 Drives the simulated Spot like a teleoperator (``--driver wander``: random; ``operator``: skilled, plans through
-the world) through N procedurally generated worlds (world i: seed S*1000+i),
+the world; ``--near-misses RATE``: it also heads for a trunk RATE times per second and swerves late, or touches it)
+through N procedurally generated worlds (world i: seed S*1000+i),
 M minutes of sim time each, one raw log per run in DIR (run-0000.vlog, ...). Progress goes to stderr; a final JSON
 summary (sim minutes, bytes per minute, sim minutes per wall minute) to stdout. Rerunning skips complete runs and
 redoes incomplete ones, so an interrupted collection resumes where it stopped. A run that fails is reported and
@@ -23,6 +25,8 @@ def add_arguments(parser):
     parser.add_argument("--workers", type=int, default=1, help="parallel simulator processes (default 1)")
     parser.add_argument("--driver", choices=["wander", "operator"], default=None,
                         help="who drives: the random wanderer or the skilled operator (default: config, wander)")
+    parser.add_argument("--near-misses", type=float, default=None, metavar="RATE",
+                        help="operator only: near misses per second (learning.collect.operator.near_miss_rate_per_s)")
     parser.add_argument("--config", metavar="YAML", default=None, help="configuration file (default configs/default.yaml)")
 
 
@@ -30,7 +34,14 @@ def main(args) -> int:
     from spot_vapor.config import ConfigError, load_config
     from spot_vapor.learning.collect import collect, summarise
 
-    config = load_config(args.config, {"learning.collect.driver": args.driver} if args.driver else None)
+    overrides = {}
+    if args.driver:
+        overrides["learning.collect.driver"] = args.driver
+    if args.near_misses is not None:
+        overrides["learning.collect.operator.near_miss_rate_per_s"] = args.near_misses
+    config = load_config(args.config, overrides)
+    if args.near_misses is not None and config.learning.collect.driver != "operator":
+        raise ConfigError("--near-misses", "", "only the operator drives near misses: add --driver operator")
     if args.worlds < 1:
         raise ConfigError("--worlds", "", f"expected >= 1, got {args.worlds}")
     if not args.minutes > 0:

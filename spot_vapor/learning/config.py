@@ -204,15 +204,27 @@ class OperatorConfig:
     explore_s: float = 3.0            # ... and last up to this long
     stuck_window_s: float = 3.0
     recovery_s: float = 1.5
+    # Near misses (0 = off): this often, head straight for a tree or rock 1-4 m ahead and swerve away from it at a
+    # random gap of 0-near_miss_max_gap_m (body front to its surface), or with near_miss_contact_fraction never
+    # swerve and touch it. The log then holds, at the same close-to-a-trunk states, the actions that hit it and
+    # the actions that miss it: the contrast a critic needs to rank them.
+    near_miss_rate_per_s: float = 0.0
+    near_miss_max_gap_m: float = 1.2
+    near_miss_contact_fraction: float = 0.3
+    near_miss_swerve_s: tuple[float, float] = (1.0, 2.0)
 
     def validate(self):
         problems = positive(self, "cell_m", "blocked_cost", "waypoint_min_m", "waypoint_timeout_s", "lookahead_m",
-                            "turn_gain", "cruise_vx", "noise_theta", "explore_s", "stuck_window_s", "recovery_s") + \
+                            "turn_gain", "cruise_vx", "noise_theta", "explore_s", "stuck_window_s", "recovery_s",
+                            "near_miss_max_gap_m") + \
             non_negative(self, "clearance_m", "bush_cost", "vine_cost", "grass_cost", "turn_penalty",
-                         "explore_rate_per_s")
+                         "explore_rate_per_s", "near_miss_rate_per_s")
         if self.waypoint_max_m < self.waypoint_min_m:
             problems.append(("waypoint_max_m", "must be >= waypoint_min_m"))
-        return problems + within(self, 0, 1, "route_fraction")
+        lo, hi = self.near_miss_swerve_s
+        if not 0 < lo <= hi:
+            problems.append(("near_miss_swerve_s", "must be [min, max] seconds with 0 < min <= max"))
+        return problems + within(self, 0, 1, "route_fraction", "near_miss_contact_fraction")
 
 
 @dataclass

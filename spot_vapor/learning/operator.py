@@ -18,6 +18,11 @@ state, command and the LiDAR maps. Nothing privileged enters the dataset.
   "explore" spells (``explore_rate_per_s``, ``explore_s``) of random commands from the velocity box.
 - Stuck (control/progress.py: moved < 25% of the commanded distance over 3 s) or touching a solid: back up, with
   a random sideways component, for ``recovery_s``.
+- Near misses (``near_miss_rate_per_s``, off by default): head straight for a tree or rock 1-4 m ahead at a
+  random speed, then at a random gap swerve away from it (turn, strafe, both, or back off) for 1-2 s, or now and
+  then (``near_miss_contact_fraction``) keep going and touch it. The operator's own driving passes trunks with
+  0.6 m to spare and almost never touches one (38 contacts in 120 minutes), so without these the log has no
+  state with a trunk close ahead in which both kinds of action were tried.
 
 ``command(state) -> (vx, vy, wz)``; ``recoveries`` and ``mode_time_s`` as the Wanderer has them.
 """
@@ -35,6 +40,10 @@ from spot_vapor.sim.world import footprint_distance_window
 
 LOOKAHEAD_BEARINGS = 32
 STUCK_FRACTION = 0.25    # stuck: moved less than this fraction of the commanded motion over stuck_window_s
+FRONT_REACH_M = 0.45     # body centre to the front feet while trotting: the near-miss gap is measured from here
+NEAR_MISS_RANGE_M = (1.0, 4.0)         # a near miss picks a trunk surface this far from the front ...
+NEAR_MISS_CONE_RAD = math.radians(60)  # ... within this angle of the heading
+NEAR_MISS_TIMEOUT_S = 10.0
 
 
 class CostGrid:
@@ -99,6 +108,14 @@ class Operator:
         self.waypoint_age_s = 0.0
         self._stuck_detector = StuckDetector(config.stuck_window_s, STUCK_FRACTION, self.dt)
         self._last_cmd = np.zeros(3)
+        # Round solids (x, y, radius) for near misses; walls have no single point to head for.
+        self.trunks = np.array([(p.x, p.y, p.radius) for p in plants if p.type in ("tree", "rock")],
+                               dtype=float).reshape(-1, 3)
+        self.near_misses = 0
+        self.near_miss_target = None     # (x, y, radius) of the trunk being approached
+        self.near_miss_gap = 0.0         # swerve when the front is this close to its surface (-inf: never)
+        self.near_miss_vx = 0.0
+        self.swerve_cmd = np.zeros(3)
 
     # -- waypoints -----------------------------------------------------------------------------------------
     def _new_waypoint(self, x: float, y: float) -> None:
@@ -148,8 +165,12 @@ class Operator:
         if self.mode == "drive":
             if state.solid_contact is not None or stuck:
                 self._start_recovery()
+            elif self._start_near_miss(state):
+                pass
             elif self.rng.random() < c.explore_rate_per_s * dt:
                 self.mode, self.mode_left_s = "explore", self.rng.uniform(0.5, c.explore_s)
+        elif self.mode in ("approach", "swerve") and state.solid_contact is not None:
+            self._start_recovery()
         elif self.mode_left_s <= 0:
             self.mode = "drive"
             self._stuck_detector.reset()
@@ -161,6 +182,10 @@ class Operator:
                                              self.rng.uniform(-lim.vy_max, lim.vy_max) * (self.rng.random() < 0.3),
                                              self.rng.uniform(-lim.wz_max, lim.wz_max)])
             cmd = self.explore_cmd.copy()
+        elif self.mode == "approach":
+            cmd = self._approach(state)
+        elif self.mode == "swerve":
+            cmd = self.swerve_cmd.copy()
         else:
             cmd = self._follow(state)
         # OU noise on every axis while driving (the operator's hand is not steady).
@@ -173,6 +198,57 @@ class Operator:
         self._last_cmd = cmd
         self.mode_time_s[self.mode] = self.mode_time_s.get(self.mode, 0.0) + dt
         return float(cmd[0]), float(cmd[1]), float(cmd[2])
+
+    # -- near misses -------------------------------------------------------------------------------------------
+    def _trunk_geometry(self, state, trunks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gap (m, front feet to surface) and bearing (rad, body frame) of each (x, y, radius) row."""
+        dx, dy = trunks[:, 0] - state.x, trunks[:, 1] - state.y
+        gap = np.hypot(dx, dy) - trunks[:, 2] - FRONT_REACH_M
+        bearing = (np.arctan2(dy, dx) - state.yaw + np.pi) % (2 * np.pi) - np.pi
+        return gap, bearing
+
+    def _start_near_miss(self, state) -> bool:
+        c = self.cfg
+        if c.near_miss_rate_per_s <= 0 or not len(self.trunks):     # off: no random draw, the old streams hold
+            return False
+        if self.rng.random() >= c.near_miss_rate_per_s * self.dt:
+            return False
+        gap, bearing = self._trunk_geometry(state, self.trunks)
+        ok = (gap >= NEAR_MISS_RANGE_M[0]) & (gap <= NEAR_MISS_RANGE_M[1]) & (np.abs(bearing) < NEAR_MISS_CONE_RAD)
+        if not ok.any():
+            return False
+        self.near_miss_target = self.trunks[np.flatnonzero(ok)[np.argmin(gap[ok])]]
+        touch = self.rng.random() < c.near_miss_contact_fraction
+        self.near_miss_gap = -math.inf if touch else self.rng.uniform(0.0, c.near_miss_max_gap_m)
+        self.near_miss_vx = self.rng.uniform(0.3, self.limits.vx_max)
+        self.mode, self.mode_left_s = "approach", NEAR_MISS_TIMEOUT_S
+        self.near_misses += 1
+        return True
+
+    def _approach(self, state) -> np.ndarray:
+        """Straight at the trunk's centre; at the chosen gap, switch to a swerve (and return its first command)."""
+        gap, bearing = (float(v[0]) for v in self._trunk_geometry(state, self.near_miss_target[None]))
+        if gap <= self.near_miss_gap:
+            self._start_swerve(bearing)
+            return self.swerve_cmd.copy()
+        wz = float(np.clip(self.cfg.turn_gain * bearing, -self.limits.wz_max, self.limits.wz_max))
+        return np.array([self.near_miss_vx, 0.0, wz])
+
+    def _start_swerve(self, bearing: float) -> None:
+        lim, rng = self.limits, self.rng
+        away = -1.0 if bearing > 0 else 1.0          # trunk on the left (bearing > 0): go right
+        kind = rng.integers(4)
+        if kind == 0:       # turn away
+            cmd = [rng.uniform(0.0, 0.4), 0.0, away * rng.uniform(0.5, 1.0) * lim.wz_max]
+        elif kind == 1:     # step sideways
+            cmd = [rng.uniform(0.0, 0.3), away * rng.uniform(0.6, 1.0) * lim.vy_max, 0.0]
+        elif kind == 2:     # both
+            cmd = [rng.uniform(0.0, 0.3), away * rng.uniform(0.4, 1.0) * lim.vy_max,
+                   away * rng.uniform(0.4, 1.0) * lim.wz_max]
+        else:               # back off
+            cmd = [rng.uniform(lim.vx_min, -0.1), away * rng.uniform(0.0, 0.5) * lim.vy_max, 0.0]
+        self.swerve_cmd = np.array(cmd, dtype=float)
+        self.mode, self.mode_left_s = "swerve", rng.uniform(*self.cfg.near_miss_swerve_s)
 
     def _start_recovery(self) -> None:
         self.mode, self.mode_left_s = "recover", self.cfg.recovery_s
