@@ -269,6 +269,20 @@ def test_dataset_command_writes_the_file_and_reports(tmp_path, capsys):
     assert "run-0001.vlog" in capsys.readouterr().err
 
 
+def test_sampler_oversamples_terminal_transitions_on_request(tmp_path, config):
+    ds, _ = _build(tmp_path, config)
+    done = ds.arrays["done"]
+    assert 0 < done.mean() < 0.1
+    uniform = ds.sample(400, np.random.default_rng(3))
+    # 0 (the default) draws exactly the uniform indices it drew before the option existed
+    idx = np.random.default_rng(3).integers(0, len(ds), size=400)
+    np.testing.assert_array_equal(uniform.reward.numpy(), ds.arrays["reward"][idx])
+    assert ds.sample(400, np.random.default_rng(3), terminal_fraction=0.0).reward.equal(uniform.reward)
+    rich = ds.sample(400, np.random.default_rng(3), terminal_fraction=0.25)
+    assert rich.done[:100].eq(1.0).all() and rich.done.mean() >= 0.25
+    assert uniform.done.mean() < 0.1
+
+
 def test_mirrored_transitions_are_the_left_right_reflection(tmp_path, config):
     """Mirror augmentation: the reflected transition is what the robot would have seen and done in the mirrored
     world - maps flipped across the body x axis (goal map included), vy and wz negated, the rest unchanged."""

@@ -48,7 +48,8 @@ class ToyDataset:
         self.meta = {"format": DATASET_FORMAT, "perception": {"map_size": N, "cell_size_m": 0.25, "goal_weight": 100.0},
                      "stability_model": None, "action_scale": ACTION_SCALE.tolist()}
 
-    def sample(self, batch_size: int, rng: np.random.Generator, mirror: bool = False) -> Batch:
+    def sample(self, batch_size: int, rng: np.random.Generator, mirror: bool = False,
+               terminal_fraction: float = 0.0) -> Batch:
         # mirror (the trainer's left-right augmentation) is ignored: the toy's best action is not symmetric
         a = np.clip(self.behaviour(rng, batch_size), -1, 1).astype(np.float32)
         r = -((a - BEST) ** 2).sum(axis=1).astype(np.float32)

@@ -129,9 +129,14 @@ class TrainConfig:
     # negated; S_p kept): vegetation has no handedness, so this doubles the data and takes away a critic's
     # arbitrary preference for one turning direction - the first critics turned right whatever the goal bearing.
     mirror_augment: bool = True
+    # Share of each batch drawn from the terminal transitions (goal reached or collision). They carry the largest
+    # rewards (+40, -150) but are ~1.5 % of a dataset: uniformly, a run of 2,000 updates shows each contact to the
+    # critic about twice. 0 = uniform sampling, exactly as before the option existed.
+    terminal_fraction: float = 0.0
 
     def validate(self):
-        problems = at_least(self, 1, "updates", "checkpoint_every", "log_every", "threads")
+        problems = at_least(self, 1, "updates", "checkpoint_every", "log_every", "threads") + \
+            within(self, 0, 1, "terminal_fraction", bounds="[)")
         if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
             problems.append(("device", "must be 'cpu', 'cuda' or 'cuda:N'"))
         return problems

@@ -97,6 +97,7 @@ class OfflineDataset:
         self._prop = arrays["prop"].astype(np.float32)
         self._intensity_t = torch.from_numpy(self._intensity)
         self._height_t = torch.from_numpy(self._height)
+        self._terminal_idx: np.ndarray | None = None     # indices of done transitions, on first use
 
     def __len__(self) -> int:
         return int(self.arrays["tick"].shape[0])
@@ -138,12 +139,21 @@ class OfflineDataset:
         out[:, 2] = torch.from_numpy(self.goal_maps(goals, d_tot))
         return out
 
-    def sample(self, batch_size: int, rng: np.random.Generator, mirror: bool = False) -> Batch:
+    def sample(self, batch_size: int, rng: np.random.Generator, mirror: bool = False,
+               terminal_fraction: float = 0.0) -> Batch:
         """Uniformly sample ``batch_size`` transitions (with replacement) using ``rng``; with ``mirror``, each one is
-        mirrored left-right with probability 1/2 (see ``batch``)."""
+        mirrored left-right with probability 1/2 (see ``batch``). With ``terminal_fraction`` > 0, that share of the
+        batch (rounded) is drawn uniformly from the terminal transitions instead (goal reached or collision); 0 draws
+        exactly what it drew before the option existed."""
         if len(self) == 0:
             raise DatasetError(self.source, "", "dataset holds no transitions")
         idx = rng.integers(0, len(self), size=int(batch_size))
+        n_terminal = int(round(terminal_fraction * batch_size))
+        if n_terminal:
+            if self._terminal_idx is None:
+                self._terminal_idx = np.flatnonzero(self.arrays["done"])
+            if len(self._terminal_idx):
+                idx[:n_terminal] = self._terminal_idx[rng.integers(0, len(self._terminal_idx), size=n_terminal)]
         flip = rng.random(len(idx)) < 0.5 if mirror else None
         return self.batch(idx, flip)
 

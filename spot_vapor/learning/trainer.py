@@ -189,7 +189,8 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
     last: dict = {}
     with open(metrics_path, "a") as metrics_file:
         while algorithm.updates < total:
-            batch = batch_to(dataset.sample(learning.batch_size, rng, learning.train.mirror_augment), device)
+            batch = batch_to(dataset.sample(learning.batch_size, rng, learning.train.mirror_augment,
+                                              learning.train.terminal_fraction), device)
             m = algorithm.update(batch)
             for k, v in m.items():
                 sums[k] = sums.get(k, 0.0) + v
