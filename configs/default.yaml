@@ -122,6 +122,7 @@ learning:
     log_every: 50
     threads: 2
     device: cpu                  # cpu | cuda
+    terminal_fraction: 0.0       # share of each batch drawn from terminal transitions (docs/learning.md)
   # Data collection in simulation (`spot-vapor collect`), see docs/data.md.
   collect:
     command_rate_hz: 10          # one command and one log record per tick
@@ -136,6 +137,7 @@ learning:
       cruise_vx: 0.55
       noise_sigma: [0.12, 0.1, 0.25]   # OU noise on vx, vy, wz per sqrt(s)
       explore_rate_per_s: 0.03   # random-command spells (up to explore_s = 3 s)
+      near_miss_rate_per_s: 0.0  # near misses at trunks, off (`collect --near-misses RATE`, docs/data.md)
     wander:                      # the teleoperator-like command generator
       cruise_vx: 0.45            # m/s, OU mean forward speed
       seek_fraction: 0.6         # phases spent heading to a random waypoint
