@@ -50,12 +50,12 @@ def test_every_table_one_method_has_a_shipped_model_that_scores(name):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "known defect of the shipped critic (trained on the skilled operator's logs, which almost never touch a "
-    "trunk): it scores driving straight at a tree 2 m (and 1.2 m) ahead above turning past it. In the loop the "
-    "planner's admissible-velocity cut keeps Spot off the trunk (next test). A critic trained on the "
-    "operator's and the wanderer's logs together for 10,000 updates learns its data's crashes but ranks this "
-    "observation inconsistently from checkpoint to checkpoint; one trained without CQL importance weights ranks "
-    "it right but drives worse in the loop (docs/results/vapor-mix, eval-nois6k; neither shipped)."))
+    "known defect of the shipped critic: it scores driving straight at a tree 2 m ahead above turning past it, "
+    "and does so with the trunk 0.2 m ahead too. At 2 m the maps barely tell a trunk from a tall bush (intensity "
+    "clips both to 100; the LiDAR's top ring sees 1.17 m high there, so height reads ~60 for both), and the critic "
+    "scores the tree, a small bush and bare ground within 0.8 Q. In the loop the planner's admissible-velocity "
+    "cut keeps Spot off the trunk (next test). Tried without a fix, none shipped: longer training, mixed data, "
+    "no CQL importance weights, near-miss data, oversampled terminals (docs/results/vapor-mix, vapor-opnm)."))
 def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it():
     config = load_config()
     obs = _tree_ahead_observation(config)
