@@ -10,13 +10,18 @@ from spot_vapor.control.scorers import make_scorer
 from spot_vapor.control.scorers.vapor import SHIPPED_MODELS
 
 
-def _tree_ahead_observation(config):
-    """A real observation in the simulator: Spot standing, a tree 2 m straight ahead, the goal 6 m ahead past it."""
+INTO_TREE = np.array([[0.6, 0.0, 0.0]], dtype=np.float32)     # straight on at 0.6 m/s
+PAST_IT = np.array([[0.6, 0.0, 0.6], [0.6, 0.0, -0.6], [0.5, 0.4, 0.0], [0.5, -0.4, 0.0]], dtype=np.float32)
+
+
+def _tree_ahead_observation(config, world_name="test-tree-ahead"):
+    """A real observation in the simulator: Spot standing, a tree 2 m straight ahead, the goal 6 m ahead past it
+    (``world_name="test-bare"``: the same without the tree)."""
     from spot_vapor.driver.sim_backend import SimBackend
     from spot_vapor.perception.observation import Perception
     from spot_vapor.sim.world import load_world
 
-    world = load_world("test-tree-ahead")
+    world = load_world(world_name)
     perception = Perception(config.perception)
     with SimBackend(world, config.sim, seed=0) as backend:
         backend.stand()
@@ -64,11 +69,22 @@ def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it():
     row = n // 2 + int(2.0 / beta)
     assert obs.maps[1, row - 2:row + 3, n // 2 - 2:n // 2 + 2].max() > 50
     scorer = make_scorer("vapor", config)
-    into_tree = np.array([[0.6, 0.0, 0.0]], dtype=np.float32)
-    past_it = np.array([[0.6, 0.0, 0.6], [0.6, 0.0, -0.6], [0.5, 0.4, 0.0], [0.5, -0.4, 0.0]], dtype=np.float32)
-    q = scorer.score(obs, np.concatenate([into_tree, past_it]))
+    q = scorer.score(obs, np.concatenate([INTO_TREE, PAST_IT]))
     assert np.all(np.isfinite(q))
     assert q[0] < q[1:].max(), f"Q into the tree {q[0]:.3f} is not below every way past it {q[1:]}"
+
+
+def test_default_critic_drives_straight_at_the_goal_when_nothing_is_in_the_way():
+    """The tree test's control: the same candidates and goal on bare ground. A critic that "passes" the tree test
+    by scoring forward motion down fails here. Both critics that passed it so far fail here, and both dithered in
+    the loop: the mixed-data one without importance weights (docs/results/vapor-mix, 20/100/0/70 %) and
+    docs/results/vapor-opnm's 6,000-update one (40/90/90/80 %), which ranks standing still above straight on."""
+    config = load_config()
+    obs = _tree_ahead_observation(config, "test-bare")
+    standing = np.zeros((1, 3), dtype=np.float32)
+    q = make_scorer("vapor", config).score(obs, np.concatenate([INTO_TREE, PAST_IT, standing]))
+    assert np.all(np.isfinite(q))
+    assert q[0] == q.max(), f"Q straight at the goal {q[0]:.3f} is not the best of {q}"
 
 
 def test_shipped_vapor_planner_does_not_drive_into_the_tree_ahead():
