@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 from spot_vapor.control.config import VelocityLimits
-from spot_vapor.control.progress import StuckDetector
+from spot_vapor.control.progress import StuckDetector, wrap_angle
 from spot_vapor.control.route import cost_to_go, grid_graph
 from spot_vapor.learning.config import OperatorConfig
 from spot_vapor.sim.world import footprint_distance_window
@@ -204,7 +204,7 @@ class Operator:
         """Gap (m, front feet to surface) and bearing (rad, body frame) of each (x, y, radius) row."""
         dx, dy = trunks[:, 0] - state.x, trunks[:, 1] - state.y
         gap = np.hypot(dx, dy) - trunks[:, 2] - FRONT_REACH_M
-        bearing = (np.arctan2(dy, dx) - state.yaw + np.pi) % (2 * np.pi) - np.pi
+        bearing = wrap_angle(np.arctan2(dy, dx) - state.yaw)
         return gap, bearing
 
     def _start_near_miss(self, state) -> bool:
