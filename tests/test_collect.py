@@ -180,7 +180,8 @@ def test_operator_threads_the_gaps_of_scenario1_without_touching_a_tree():
     assert reached and not touched, (state.x, state.y, touched)
 
 
-def test_operator_stays_in_limits_and_is_deterministic():
+def test_operator_stays_in_limits_is_deterministic_and_replays_collections_made_before_near_misses():
+    """Near misses off (the default) draw no random numbers, so the operator's earlier collections replay exactly."""
     from spot_vapor.learning.config import OperatorConfig
     from spot_vapor.learning.operator import Operator
     from spot_vapor.sim.world import expand_world, load_world
@@ -192,6 +193,10 @@ def test_operator_stays_in_limits_and_is_deterministic():
         op = Operator(OperatorConfig(), VelocityLimits(), world, plants, np.random.default_rng(4), 0.1)
         runs.append(_drive(op, 200)[0])
     np.testing.assert_array_equal(runs[0], runs[1])
+    assert len(op.trunks) > 0 and op.near_misses == 0
+    # what this drive summed to before near misses existed (the code at c4004ce)
+    np.testing.assert_allclose(runs[0].sum(0), [954.5868410806589, 24.813244235245218, 30.040075655649574],
+                               rtol=1e-9)
     lim = VelocityLimits()
     cmds = runs[0]
     assert cmds[:, 0].min() >= lim.vx_min and cmds[:, 0].max() <= lim.vx_max
@@ -245,22 +250,6 @@ def test_operator_near_misses_head_for_a_trunk_and_swerve_close_to_it():
 def test_operator_near_misses_sometimes_touch_the_trunk():
     _, touched, started = _near_miss_drive(contact_fraction=1.0)
     assert started >= 1 and touched
-
-
-def test_operator_without_near_misses_drives_as_before():
-    """Near misses off (the default) draw no random numbers: the operator's earlier collections replay exactly."""
-    from spot_vapor.learning.config import OperatorConfig
-    from spot_vapor.learning.operator import Operator
-    from spot_vapor.sim.world import expand_world, load_world
-
-    world = load_world("scenario2")
-    plants = expand_world(world)
-    op = Operator(OperatorConfig(), VelocityLimits(), world, plants, np.random.default_rng(4), 0.1)
-    assert len(op.trunks) > 0
-    cmds = _drive(op, 200)[0]
-    # what this drive summed to before near misses existed (the code at c4004ce)
-    np.testing.assert_allclose(cmds.sum(0), [954.5868410806589, 24.813244235245218, 30.040075655649574], rtol=1e-9)
-    assert op.near_misses == 0
 
 
 def test_collect_near_misses_need_the_operator_and_a_sane_swerve(tmp_path, capsys):
