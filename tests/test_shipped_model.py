@@ -60,8 +60,10 @@ def test_every_table_one_method_has_a_shipped_model_that_scores(name):
     "clips both to 100; the LiDAR's top ring sees 1.17 m high there, so height reads ~60 for both), and the critic "
     "scores a tree, a bush or bare ground 2-5 m ahead within 1.2 Q (a big bush lowest), even where height "
     "differs. In the loop the planner's admissible-velocity cut keeps Spot off the trunk (next test). Tried without a fix, none shipped: longer training, mixed data, "
-    "no CQL importance weights, near-miss data, oversampled terminals; the two critics that passed it scored all "
-    "forward motion down and dithered in the loop (docs/results/vapor-mix, vapor-opnm; the control test below)."))
+    "no CQL importance weights, near-miss data, oversampled terminals, an intensity scale that keeps trunks apart "
+    "(the critic then sees the trunk but lowers Q for every action alike); the two critics that passed it scored "
+    "all forward motion down and dithered in the loop (docs/results/vapor-mix, vapor-opnm, vapor-i1m; the control "
+    "test below)."))
 def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it():
     config = load_config()
     obs = _tree_ahead_observation(config)
