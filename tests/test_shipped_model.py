@@ -61,9 +61,9 @@ def test_every_table_one_method_has_a_shipped_model_that_scores(name):
     "scores a tree, a bush or bare ground 2-5 m ahead within 1.2 Q (a big bush lowest), even where height "
     "differs. In the loop the planner's admissible-velocity cut keeps Spot off the trunk (next test). Tried without a fix, none shipped: longer training, mixed data, "
     "no CQL importance weights, near-miss data, oversampled terminals, an intensity scale that keeps trunks apart "
-    "(the critic then sees the trunk but lowers Q for every action alike); the two critics that passed it scored "
-    "all forward motion down and dithered in the loop (docs/results/vapor-mix, vapor-opnm, vapor-i1m; the control "
-    "test below)."))
+    "(the critic then sees the trunk but lowers Q for every action alike). Two critics that passed it scored all "
+    "forward motion down and dithered in the loop (the control test below); a third, at 6,000 updates, passes "
+    "both but drives 70/30/10/60 % in the loop (docs/results/vapor-mix, vapor-opnm, vapor-i1m)."))
 def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it():
     config = load_config()
     obs = _tree_ahead_observation(config)
@@ -79,9 +79,11 @@ def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it():
 
 def test_default_critic_drives_straight_at_the_goal_when_nothing_is_in_the_way():
     """The tree test's control: the same candidates and goal on bare ground. A critic that "passes" the tree test
-    by scoring forward motion down fails here. Both critics that passed it so far fail here, and both dithered in
-    the loop: the mixed-data one without importance weights (docs/results/vapor-mix, 20/100/0/70 %) and
-    docs/results/vapor-opnm's 6,000-update one (40/90/90/80 %), which ranks standing still above straight on."""
+    by scoring forward motion down fails here. Two critics that passed the tree test fail here, and both dithered
+    in the loop: the mixed-data one without importance weights (docs/results/vapor-mix, 20/100/0/70 %) and
+    docs/results/vapor-opnm's 6,000-update one (40/90/90/80 %), which ranks standing still above straight on.
+    docs/results/vapor-i1m's 6,000-update critic passes both tests and still drives worse (70/30/10/60 %): the
+    pair is necessary, not sufficient."""
     config = load_config()
     obs = _tree_ahead_observation(config, "test-bare")
     standing = np.zeros((1, 3), dtype=np.float32)
