@@ -59,8 +59,9 @@ def test_every_table_one_method_has_a_shipped_model_that_scores(name):
     "and does so with the trunk 0.2 m ahead too. At 2 m the maps barely tell a trunk from a tall bush (intensity "
     "clips both to 100; the LiDAR's top ring sees 1.17 m high there, so height reads ~60 for both), and the critic "
     "scores a tree, a bush or bare ground 2-5 m ahead within 1.2 Q (a big bush lowest), even where height "
-    "differs. In the loop the planner's admissible-velocity cut keeps Spot off the trunk (next test). Tried without a fix, none shipped: longer training, mixed data, "
-    "no CQL importance weights, near-miss data, oversampled terminals, an intensity scale that keeps trunks apart "
+    "differs. In the loop the planner's admissible-velocity cut keeps Spot off the trunk (next test). Tried "
+    "without a fix, none shipped: longer training, mixed data, no CQL importance weights, near-miss data, "
+    "oversampled terminals, an intensity scale that keeps trunks apart "
     "(the critic then sees the trunk but lowers Q for every action alike). Two critics that passed it scored all "
     "forward motion down and dithered in the loop (the control test below); a third, at 6,000 updates, passes "
     "both but drives 70/30/10/60 % in the loop (docs/results/vapor-mix, vapor-opnm, vapor-i1m)."))
