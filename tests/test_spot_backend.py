@@ -47,8 +47,9 @@ def emulator():
 
     def start(sim=None, **options):
         options.setdefault("velodyne_port", free_udp_port())
-        server = EmulatorServer(sim or KinematicStandIn(), EmulatorOptions(port=0, username="operator",
-                                                                          password=PASSWORD, **options))
+        options.setdefault("port", 0)
+        server = EmulatorServer(sim or KinematicStandIn(), EmulatorOptions(username="operator", password=PASSWORD,
+                                                                          **options))
         servers.append(server)
         return server.start()
 
@@ -377,3 +378,25 @@ def test_a_wrong_ca_or_port_is_a_clear_error(emulator, env_credentials, tmp_path
         with pytest.raises(BackendError, match="cannot reach the robot|no such CA"):
             backend.connect()
     assert "login accepted" not in texts(server)
+
+
+def free_tcp_port_containing(digits: str) -> int:
+    for port in (int(f"{prefix}{digits}{suffix}") for prefix in (1, 2, 3, 4) for suffix in range(10)):
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        return port
+    pytest.skip(f"no free port containing {digits}")
+
+
+@pytest.mark.parametrize("digits", ["429", "502"])
+def test_a_wrong_ca_is_a_clear_error_whatever_the_port_number(emulator, env_credentials, digits):
+    """The SDK reads HTTP codes 429 and 502 out of gRPC's details, which hold the port: this failed in CI once."""
+    server = emulator(port=free_tcp_port_containing(digits))
+    other = emulator()
+    backend = SpotBackend(None, "127.0.0.1", port=server.port, ca_path=str(other.ca_path), software_estop=True,
+                          log=lambda s: None)
+    with pytest.raises(BackendError, match="cannot reach the robot"):
+        backend.connect()

@@ -6,6 +6,7 @@ further RPCs would only time out, so the backend skips straight to local clean-u
 
 from __future__ import annotations
 
+import grpc
 from bosdyn.client import exceptions as sdk_exc
 from bosdyn.client import lease as sdk_lease
 from bosdyn.client import power as sdk_power
@@ -17,14 +18,29 @@ LINK_ERRORS = (sdk_exc.TimedOutError, sdk_exc.UnableToConnectToRobotError, sdk_e
 
 
 def is_link_error(exc: BaseException) -> bool:
-    return isinstance(exc, LINK_ERRORS)
+    return isinstance(exc, LINK_ERRORS) or _grpc_could_not_connect(exc)
+
+
+def _grpc_could_not_connect(exc: BaseException) -> bool:
+    """A gRPC UNAVAILABLE "failed to connect" error, whatever SDK class it was given.
+
+    The SDK classifies an UNAVAILABLE error by searching its details for "429" and "502", and the details contain
+    the robot's address: a TLS failure on port 34291 comes back as TooManyRequestsError, one on port 35021 as
+    ServiceUnavailableError. gRPC's own status and wording are what say the robot was never reached.
+    """
+    error = getattr(exc, "error", None) if isinstance(exc, sdk_exc.RpcError) else None
+    try:
+        code, details = error.code(), error.details() or ""
+    except Exception:      # not a grpc.Call (the SDK also wraps plain exceptions)
+        return False
+    return code is grpc.StatusCode.UNAVAILABLE and details.startswith("failed to connect")
 
 
 def describe(exc: BaseException, doing: str) -> str:
-    if isinstance(exc, LINK_ERRORS) and doing == "connecting":
+    if is_link_error(exc) and doing == "connecting":
         return (f"cannot reach the robot ({type(exc).__name__}): check --hostname, --port and --ca (a CA that did "
                 "not sign the robot's certificate fails the TLS handshake) and the network")
-    if isinstance(exc, LINK_ERRORS):
+    if is_link_error(exc):
         return (f"lost connection to the robot while {doing} ({type(exc).__name__}): no answer in time. The robot "
                 "stops by itself when its last velocity command ends; check the network link")
     if isinstance(exc, InvalidLoginError):
