@@ -283,6 +283,14 @@ def test_sampler_oversamples_terminal_transitions_on_request(tmp_path, config):
     assert uniform.done.mean() < 0.1
 
 
+def test_oversampling_terminals_of_a_dataset_without_any_is_a_clear_error(tmp_path, config):
+    ds, _ = _build(tmp_path, config)
+    ds.arrays["done"] = np.zeros_like(ds.arrays["done"])         # e.g. logs that never reach a goal or a trunk
+    assert ds.sample(8, np.random.default_rng(0)).done.eq(0.0).all()   # uniform sampling still works
+    with pytest.raises(DatasetError, match=r"\.npz: done: holds no terminal transitions .*terminal_fraction 0\.25"):
+        ds.sample(8, np.random.default_rng(0), terminal_fraction=0.25)
+
+
 def test_mirrored_transitions_are_the_left_right_reflection(tmp_path, config):
     """Mirror augmentation: the reflected transition is what the robot would have seen and done in the mirrored
     world - maps flipped across the body x axis (goal map included), vy and wz negated, the rest unchanged."""

@@ -143,8 +143,8 @@ class OfflineDataset:
                terminal_fraction: float = 0.0) -> Batch:
         """Uniformly sample ``batch_size`` transitions (with replacement) using ``rng``; with ``mirror``, each one is
         mirrored left-right with probability 1/2 (see ``batch``). With ``terminal_fraction`` > 0, that share of the
-        batch (rounded) is drawn uniformly from the terminal transitions instead (goal reached or collision); 0 draws
-        exactly what it drew before the option existed."""
+        batch (rounded) is drawn uniformly from the terminal transitions instead (goal reached or collision), and a
+        dataset without any is an error; 0 draws exactly what it drew before the option existed."""
         if len(self) == 0:
             raise DatasetError(self.source, "", "dataset holds no transitions")
         idx = rng.integers(0, len(self), size=int(batch_size))
@@ -152,8 +152,10 @@ class OfflineDataset:
         if n_terminal:
             if self._terminal_idx is None:
                 self._terminal_idx = np.flatnonzero(self.arrays["done"])
-            if len(self._terminal_idx):
-                idx[:n_terminal] = self._terminal_idx[rng.integers(0, len(self._terminal_idx), size=n_terminal)]
+            if not len(self._terminal_idx):
+                raise DatasetError(self.source, "done", f"holds no terminal transitions (goal reached or collision) "
+                                   f"for learning.train.terminal_fraction {terminal_fraction} to draw from")
+            idx[:n_terminal] = self._terminal_idx[rng.integers(0, len(self._terminal_idx), size=n_terminal)]
         flip = rng.random(len(idx)) < 0.5 if mirror else None
         return self.batch(idx, flip)
 
