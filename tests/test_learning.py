@@ -172,6 +172,10 @@ def test_fresh_run_refuses_to_overwrite_an_existing_checkpoint(tmp_path):
     flipped.train = dataclasses.replace(flipped.train, mirror_augment=not flipped.train.mirror_augment)
     with pytest.raises(CheckpointError, match="mirror_augment"):
         train(dataset, "toy", tmp_path, "bc", "none", flipped, updates=4, resume=True, progress=False)
+    richer = tiny_learning()
+    richer.train = dataclasses.replace(richer.train, terminal_fraction=0.25)
+    with pytest.raises(CheckpointError, match=r"checkpoint\.pt: learning\.train\.terminal_fraction"):
+        train(dataset, "toy", tmp_path, "bc", "none", richer, updates=4, resume=True, progress=False)
 
 
 def test_resume_with_nothing_to_resume_says_so(tmp_path):

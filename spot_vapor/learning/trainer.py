@@ -158,10 +158,13 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
             if ckpt["learning"].get(section) != learning_dict[section]:
                 raise CheckpointError(str(ckpt_path), f"learning.{section}",
                                       "configuration differs from the checkpoint's; resume needs the same one")
-        # The batch stream depends on the augmentation too (checkpoints without the key were made without it).
-        if ckpt["learning"].get("train", {}).get("mirror_augment", False) != learning.train.mirror_augment:
-            raise CheckpointError(str(ckpt_path), "learning.train.mirror_augment",
-                                  "differs from the checkpoint's; resume needs the same one")
+        # The batch stream depends on the augmentation and the terminal share too (checkpoints without a key were
+        # made before it existed, i.e. without it).
+        made_with = ckpt["learning"].get("train", {})
+        for key, absent in (("mirror_augment", False), ("terminal_fraction", 0.0)):
+            if made_with.get(key, absent) != getattr(learning.train, key):
+                raise CheckpointError(str(ckpt_path), f"learning.train.{key}",
+                                      "differs from the checkpoint's; resume needs the same one")
         try:
             algorithm.load_state_dict(ckpt["algorithm"])
             rng.bit_generator.state = ckpt["numpy_rng"]
