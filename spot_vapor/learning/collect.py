@@ -141,7 +141,7 @@ def collect_run(index: int, seed: int, minutes: float, config: Config, out_dir: 
     wall_s = time.monotonic() - wall0
     writer.close({"reason": "complete", "sim_s": sim_s, "wall_s": wall_s, "collisions": collisions,
                   "recoveries": driver.recoveries, "mode_time_s": driver.mode_time_s,
-                  "near_misses": getattr(driver, "near_misses", 0)})     # the wanderer has none
+                  "near_misses": driver.near_misses})
     return RunSummary(index=index, path=str(path), world=world.name, world_seed=ws, skipped=False,
                       ticks=writer.ticks, sim_s=sim_s, wall_s=wall_s, bytes=writer.bytes_written,
                       collisions=collisions, recoveries=driver.recoveries)

@@ -165,9 +165,7 @@ class Operator:
         if self.mode == "drive":
             if state.solid_contact is not None or stuck:
                 self._start_recovery()
-            elif self._start_near_miss(state):
-                pass
-            elif self.rng.random() < c.explore_rate_per_s * dt:
+            elif not self._start_near_miss(state) and self.rng.random() < c.explore_rate_per_s * dt:
                 self.mode, self.mode_left_s = "explore", self.rng.uniform(0.5, c.explore_s)
         elif self.mode in ("approach", "swerve") and state.solid_contact is not None:
             self._start_recovery()
@@ -208,6 +206,7 @@ class Operator:
         return gap, bearing
 
     def _start_near_miss(self, state) -> bool:
+        """At its rate, switch to approaching the nearest trunk ahead (a near miss or a touch); True if it did."""
         c = self.cfg
         if c.near_miss_rate_per_s <= 0 or not len(self.trunks):     # off: no random draw, the old streams hold
             return False

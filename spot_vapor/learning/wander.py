@@ -60,6 +60,7 @@ class Wanderer:
         self._stuck = False
         self._stuck_detector = StuckDetector(config.stuck_window_s, config.stuck_fraction, self.dt)
         self.recoveries = 0
+        self.near_misses = 0       # never aims at a trunk (the operator's counter; both go in the log footer)
         self.mode_time_s: dict[str, float] = {}
 
     # --- phases -------------------------------------------------------------------------------------------------
