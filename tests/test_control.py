@@ -241,6 +241,45 @@ def test_admissibility_lets_the_robot_back_away_from_a_trunk_it_already_touches(
     assert not any(v[0] > 0.2 for v in cands)
 
 
+def test_admissible_overlap_is_the_exact_distance_to_every_solid_cell_also_at_the_map_edge():
+    """The filter searches only the cells near each traced point (90 ms -> 2 ms a tick); it must agree with the
+    brute-force distance from every footprint centre to every solid cell centre, also where an arc runs off a
+    small map past solid cells on its edge."""
+    from spot_vapor.control.admissible import SOLID_CELL_RADIUS, AdmissibleFilter
+    from spot_vapor.perception.costmaps import cell_centers
+
+    cfg = config()
+    adm = AdmissibleFilter(cfg.control, BETA)
+    reach = SOLID_CELL_RADIUS * BETA + cfg.control.admissible.footprint_radius_m
+    rng = np.random.default_rng(0)
+    edge = np.ones((8, 8), bool)
+    edge[1:-1, 1:-1] = False
+    for n, where, density in ((N, np.ones((N, N), bool), 0.03), (N, np.ones((N, N), bool), 0.1), (8, edge, 0.3)):
+        solid = where & (rng.random((n, n)) < density)
+        cands = np.c_[rng.uniform(-0.5, 0.8, 300), rng.uniform(-0.5, 0.5, 300), rng.uniform(-0.7, 0.7, 300)]
+        along, now = adm.overlap(solid, cands)
+        xs, ys = cell_centers(n, BETA)
+        rows, cols = np.nonzero(solid)
+        centres_xy = np.stack([xs[rows], ys[cols]], axis=1)                                     # (S, 2)
+
+        def brute(points):                                                                      # (..., 2)
+            d = np.sqrt(((points[..., None, :] - centres_xy) ** 2).sum(-1)).min(-1)
+            return np.maximum(reach - d, 0.0)
+
+        xy, yaw = rollout(cands, adm.stopping_horizon(cands), 20.0)
+        ox = adm.offsets[None, None, :]
+        traced = np.stack([xy[..., :1] + ox * np.cos(yaw)[..., None], xy[..., 1:] + ox * np.sin(yaw)[..., None]], -1)
+        expected = brute(traced)                                                                # (K, T, C)
+        finite = np.isfinite(along)          # +inf: the arc enters a solid cell (a separate rule)
+        assert finite.sum() >= 100 and (along[finite] > 0).sum() >= 5     # overlapping arcs among them
+        np.testing.assert_array_equal(along[finite], expected.max(axis=(1, 2))[finite])
+        here = np.stack([adm.offsets, np.zeros_like(adm.offsets)], axis=-1)
+        assert now == brute(here).max()
+    off_map = (np.abs(traced) >= 4 * BETA).any(axis=-1)
+    decided_off_map = expected.max(axis=(1, 2)) > np.where(off_map, 0.0, expected).max(axis=(1, 2))
+    assert (decided_off_map & finite).any(), "some arcs come closest to an edge cell after leaving the map"
+
+
 def test_admissibility_can_be_switched_off():
     cfg = from_dict(Config, {"control": {"admissible": {"enabled": False}}})
     planner = Planner(cfg.control, BETA)

@@ -25,6 +25,7 @@ A low log closer than ~1.7 m is below the VLP-16's lowest ring: the solid cells 
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import maximum_filter
 
 from spot_vapor.control.arcs import lookup, rollout
 from spot_vapor.control.config import ControlConfig
@@ -64,37 +65,63 @@ class AdmissibleFilter:
         return win.dt_s + max(float(np.max(speed, initial=0.0)) / win.linear_accel,
                               float(np.max(np.abs(candidates[:, 2]), initial=0.0)) / win.angular_accel)
 
-    def clearance(self, solid_xy: np.ndarray, candidates: np.ndarray,
-                  solid: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-        """((K,) smallest footprint clearance (m) along each candidate's stopping arc, clearance now).
+    def overlap(self, solid: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray, float]:
+        """((K,) deepest overlap (m, >= 0) of the footprint with a solid along each candidate's stopping arc, the
+        overlap now). ``solid`` (n, n) bool: the solid cells, each a disc of a quarter cell around its centre.
 
-        With the (n, n) ``solid`` grid, an arc on which a footprint circle's centre enters a solid cell it did not
-        start in gets clearance -inf: disc distances alone would let a circle cross a thick block of solid cells
-        (the distance to the nearest cell centre does not grow with depth).
-
-        ``solid_xy`` (S, 2): body-frame centres (m) of the solid cells, each taken as a disc of a quarter cell. Exact
-        point distances rather than a distance transform, so clearance keeps falling as the footprint moves into
-        a solid it already overlaps (a distance transform reads 0 everywhere inside)."""
-        cfg = self.config
+        The overlap is (disc radius + footprint radius) - (distance from a footprint circle's centre to the
+        nearest solid centre), where positive. Exact point distances rather than a distance transform, so it keeps
+        growing as the footprint moves into a solid it already overlaps (a distance transform reads 0 everywhere
+        inside). An arc on which a footprint circle's centre enters a solid cell it did not start in overlaps by
+        +inf: disc distances alone would let a circle cross a thick block of solid cells (the distance to the
+        nearest cell centre does not grow with depth)."""
         c = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
-        xy, yaw = rollout(c, self.stopping_horizon(c), TRACE_RATE_HZ)                                   # (K, T, 2), (K, T)
+        grid = np.asarray(solid, dtype=bool)
+        xy, yaw = rollout(c, self.stopping_horizon(c), TRACE_RATE_HZ)                    # (K, T, 2), (K, T)
         ox = self.offsets[None, None, :]
         centres = np.stack([xy[..., 0:1] + ox * np.cos(yaw)[..., None],
                             xy[..., 1:2] + ox * np.sin(yaw)[..., None]], axis=-1)     # (K, T, C, 2)
+        here = np.stack([self.offsets, np.zeros_like(self.offsets)], axis=-1)           # (C, 2)
+        along = self._overlap_at(grid, centres.reshape(-1, 2)).reshape(centres.shape[:-1]).max(axis=(1, 2))
+        now = float(self._overlap_at(grid, here).max())
+        inside_now = lookup(grid.astype(np.float64), here, self.cell_size_m, outside=0.0) > 0          # (C,)
+        enters = (lookup(grid.astype(np.float64), centres, self.cell_size_m, outside=0.0) > 0) & ~inside_now
+        return np.where(enters.any(axis=(1, 2)), np.inf, along), now
+
+    def _overlap_at(self, grid: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """(P,) overlap of a footprint circle centred at each body-frame point (P, 2) with the solid discs.
+
+        Only the solid cells near a point's own cell can reach it: a cell k cells away has its centre at least
+        (k - 1/2) cells away, so the cells within k_max = ceil(reach / cell + 1/2) - 1 of it are searched (k_max = 1
+        by default: 9 cells) instead of every solid cell (which cost 90 ms a tick once the terrain memory held a few
+        hundred)."""
+        beta, n = self.cell_size_m, grid.shape[0]
         # A solid cell counts as a disc of a quarter cell around its centre: its returns lie on the object's
         # surface somewhere in the cell, so the centre is within half a cell of them either way; a full half-cell
         # disc on top of the footprint's margin made a 1.1 m gap between two trunks impassable.
-        reach = SOLID_CELL_RADIUS * self.cell_size_m + cfg.footprint_radius_m
-        gap = np.sqrt(((centres[..., None, :] - solid_xy) ** 2).sum(-1)).min(-1) - reach   # (K, T, C)
-        here = np.stack([self.offsets, np.zeros_like(self.offsets)], axis=-1)
-        now = float(np.sqrt(((here[:, None, :] - solid_xy) ** 2).sum(-1)).min()) - reach
-        along = gap.min(axis=(1, 2))
-        if solid is not None:
-            grid = np.asarray(solid, dtype=np.float64)
-            inside_now = lookup(grid, here, self.cell_size_m, outside=0.0) > 0          # (C,)
-            enters = (lookup(grid, centres, self.cell_size_m, outside=0.0) > 0) & ~inside_now
-            along = np.where(enters.any(axis=(1, 2)), -np.inf, along)
-        return along, now
+        reach = SOLID_CELL_RADIUS * beta + self.config.footprint_radius_m
+        k_max = int(np.ceil(reach / beta + 0.5)) - 1
+        # The grid padded by k_max empty cells, so that points just off the map still see its edge cells and no
+        # neighbour index leaves the array (np.clip lands it on padding, which is never solid).
+        padded = np.pad(grid, k_max)
+        size = padded.shape[0]
+        rows = np.floor(points[:, 0] / beta).astype(np.intp) + n // 2 + k_max
+        cols = np.floor(points[:, 1] / beta).astype(np.intp) + n // 2 + k_max
+        # Points with no solid cell among their neighbours overlap nothing: test only the others.
+        near = maximum_filter(padded, size=2 * k_max + 1, mode="constant", cval=False)
+        test = np.flatnonzero((rows >= 0) & (rows < size) & (cols >= 0) & (cols < size))
+        test = test[near[rows[test], cols[test]]]
+        distance = np.full(len(points), np.inf)
+        if len(test):
+            xs, ys = cell_centers(size, beta)            # the same centres as the unpadded grid's, shifted by k_max
+            ks = np.arange(-k_max, k_max + 1)
+            r = np.clip(rows[test, None] + ks, 0, size - 1)                                  # (P', k)
+            q = np.clip(cols[test, None] + ks, 0, size - 1)
+            squared = (points[test, 0, None] - xs[r])[:, :, None] ** 2 + \
+                (points[test, 1, None] - ys[q])[:, None, :] ** 2                              # (P', k, k)
+            solid_there = padded[r[:, :, None], q[:, None, :]]
+            distance[test] = np.sqrt(np.where(solid_there, squared, np.inf).reshape(len(test), -1).min(axis=1))
+        return np.maximum(reach - distance, 0.0)
 
     def mask(self, obs, candidates: np.ndarray) -> np.ndarray:
         c = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
@@ -104,17 +131,9 @@ class AdmissibleFilter:
         solid = solid_cells(obs.mean_intensity, self.config.solid_intensity * self.intensity_max)
         if obs.remembered_solid is not None:   # what the scan no longer shows (a branch under the lowest ring)
             solid = solid | obs.remembered_solid
-        rows, cols = np.nonzero(solid)
-        xs, ys = cell_centers(solid.shape[0], self.cell_size_m)
-        solid_xy = np.stack([xs[rows], ys[cols]], axis=1)
-        # Only solids the footprint could reach this tick matter: the fastest arc's traced path plus the body,
-        # with 1 m of slack.
-        travel = float(np.hypot(c[:, 0], c[:, 1]).max()) * self.stopping_horizon(c)
-        reach = travel + self.offsets.max() + self.config.footprint_radius_m + self.cell_size_m
-        solid_xy = solid_xy[np.hypot(solid_xy[:, 0], solid_xy[:, 1]) <= reach + 1.0]
-        if len(solid_xy) == 0:
+        if not solid.any():
             return keep
-        along, now = self.clearance(solid_xy, c, solid)
-        keep = along >= (0.0 if now >= 0.0 else now - GRAZE_TOLERANCE_M) - 1e-9
+        along, now = self.overlap(solid, c)
+        keep = along <= now + (GRAZE_TOLERANCE_M if now > 0.0 else 0.0) + 1e-9
         keep |= np.all(np.abs(c) < 1e-9, axis=1)       # standing still is always allowed
         return keep
