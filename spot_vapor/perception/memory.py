@@ -65,10 +65,12 @@ def odom_points(points: np.ndarray, x: float, y: float, yaw: float, robot_box: R
     """Body-frame LiDAR points (N, 4) -> odom x (K,), y (K,), body z (K,), intensity (K,) of the finite points
     outside the robot's own box (the same points the cost maps use)."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 4)
-    keep = np.isfinite(p[:, :3]).all(axis=1) & ~on_robot_mask(p[:, 0], p[:, 1], p[:, 2], robot_box)
-    p = p[keep]
+    px, py, pz, pi = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
+    # Column by column: a row-wise all() over (N, 3) and a 2-D boolean index took most of a 2 ms tick.
+    keep = np.isfinite(px) & np.isfinite(py) & np.isfinite(pz) & ~on_robot_mask(px, py, pz, robot_box)
+    px, py = px[keep], py[keep]
     c, s = math.cos(yaw), math.sin(yaw)
-    return x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1], p[:, 2], p[:, 3]
+    return x + c * px - s * py, y + s * px + c * py, pz[keep], pi[keep]
 
 
 class TerrainMemory:
@@ -122,11 +124,12 @@ class TerrainMemory:
         with np.errstate(invalid="ignore"):
             dense = elevated & (intensity >= cfg.dense_intensity * INTENSITY_MAX)
         if dense.any() and cfg.shadow_m > 0:
-            dx, dy = x[dense] - state.x, y[dense] - state.y
+            xd, yd = x[dense], y[dense]
+            dx, dy = xd - state.x, yd - state.y
             r = np.maximum(np.hypot(dx, dy), 1e-6)
-            for d in np.arange(f.cell, cfg.shadow_m + 1e-9, f.cell):     # one cell at a time behind the face
-                sj, si, s_in = f.index(x[dense] + dx / r * d, y[dense] + dy / r * d)
-                self.shadow[sj[s_in], si[s_in]] = True
+            steps = np.arange(f.cell, cfg.shadow_m + 1e-9, f.cell)        # one cell at a time behind the face
+            sj, si, s_in = f.index(xd[:, None] + (dx / r)[:, None] * steps, yd[:, None] + (dy / r)[:, None] * steps)
+            self.shadow[sj[s_in], si[s_in]] = True
 
     def mark_dense(self, xy: np.ndarray) -> None:
         """Mark the cells under odom points (K, 2) as dense (what the robot got stuck in: control/recovery.py)."""
