@@ -27,22 +27,34 @@ from spot_vapor.perception.stability import StabilityTracker, load_stability_mod
 RINGS, AZIMUTHS = 16, 1800
 
 
+# Tree trunks in the synthetic sweep: (range m, azimuth deg, radius m). Solid returns (intensity 230, above the
+# 0.75 i_m solid threshold), so the planner's V_a cut and the terrain memory have solids to work on, as in a forest.
+TRUNKS = ((2.5, 25.0, 0.15), (4.0, -40.0, 0.2), (6.0, 150.0, 0.15))
+
+
 def synthetic_scan(seed: int = 0) -> np.ndarray:
-    """(28800, 4) float32 body-frame sweep: ground returns, vegetation at 1-8 m, ~15 % misses (NaN rows dropped
-    by a real driver, kept here as far points so the filter has work)."""
+    """(28800, 4) float32 body-frame sweep: ground returns, vegetation at 1-8 m (intensity 40-180: grass to vines,
+    below the solid threshold), three tree trunks (TRUNKS) and ~15 % misses (NaN rows dropped by a real driver,
+    kept here as far points so the filter has work)."""
     rng = np.random.default_rng(seed)
     elevation = np.deg2rad(np.linspace(-15.0, 15.0, RINGS))[:, None]
     azimuth = np.linspace(-np.pi, np.pi, AZIMUTHS, endpoint=False)[None, :]
     lidar_z = 0.2
     ground_range = np.where(elevation < 0, (0.50 + lidar_z) / np.tan(-np.minimum(elevation, -1e-3)), np.inf)
     obstacle_range = rng.uniform(1.0, 8.0, (RINGS, AZIMUTHS))
+    intensity = rng.uniform(40.0, 180.0, (RINGS, AZIMUTHS))
+    for trunk_range, trunk_azimuth, radius in TRUNKS:
+        off = np.abs((azimuth - np.deg2rad(trunk_azimuth) + np.pi) % (2 * np.pi) - np.pi)
+        hit = np.broadcast_to(off <= np.arctan2(radius, trunk_range), obstacle_range.shape)
+        obstacle_range = np.where(hit, trunk_range, obstacle_range)
+        intensity = np.where(hit, 230.0, intensity)
     rng_m = np.minimum(ground_range, obstacle_range)
     rng_m = np.where(rng.random((RINGS, AZIMUTHS)) < 0.15, 60.0, rng_m)
     horizontal = rng_m * np.cos(elevation)
     x = horizontal * np.cos(azimuth)
     y = horizontal * np.sin(azimuth)
     z = lidar_z + rng_m * np.sin(elevation)
-    intensity = np.where(rng_m == ground_range, 20.0, rng.uniform(40.0, 230.0, (RINGS, AZIMUTHS)))
+    intensity = np.where(rng_m == ground_range, 20.0, intensity)
     return np.stack([x, y, z, intensity], axis=-1).reshape(-1, 4).astype(np.float32)
 
 
