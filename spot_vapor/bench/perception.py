@@ -8,7 +8,8 @@ maps. Keys:
     goal_map_ms        one eq.-6 goal map
     goal_maps_batch256_ms  256 goal maps at once (the offline-RL sampler's batch)
     stability_push_ms  StabilityTracker.push + features, per tick
-    observe_ms         Perception.observe end to end (maps + goal + stability)
+    observe_ms         Perception.observe end to end (maps + terrain memory + goal + stability), a new scan each call
+    memory_update_ms   TerrainMemory.update alone (perception/memory.py), a new scan each call
     maximum_at_us      the np.maximum.at scatter alone (numpy < 1.25 is ~50x slower here)
 """
 
@@ -21,6 +22,7 @@ import numpy as np
 from spot_vapor.driver.types import NUM_JOINTS, RobotState, Scan
 from spot_vapor.perception.config import PerceptionConfig
 from spot_vapor.perception.costmaps import compute_cost_maps, goal_map, goal_maps
+from spot_vapor.perception.memory import TerrainMemory
 from spot_vapor.perception.observation import Perception
 from spot_vapor.perception.stability import StabilityTracker, load_stability_model
 
@@ -103,9 +105,21 @@ def run(quick: bool = False) -> dict:
 
     perception = Perception(config, model)
     perception.reset((20.0, 0.0), (0.0, 0.0))
-    scan = Scan(points=points, time_s=0.0, source="bench")
-    result["observe_ms"], result["observe_p90_ms"] = _median_ms(
-        lambda: perception.observe(states[next(counter) % 64], scan), repeats)
+
+    def observe():
+        # A new scan time each call: the terrain memory skips a scan it has already seen.
+        k = next(counter)
+        perception.observe(states[k % 64], Scan(points=points, time_s=0.1 * k, source="bench"))
+
+    result["observe_ms"], result["observe_p90_ms"] = _median_ms(observe, repeats)
+    memory = TerrainMemory(config.memory, config.robot_box, config.ground_z_m, config.cell_size_m)
+    memory.reset((0.0, 0.0), (20.0, 0.0))
+
+    def remember():
+        k = next(counter)
+        memory.update(states[k % 64], Scan(points=points, time_s=0.1 * k, source="bench"))
+
+    result["memory_update_ms"], _ = _median_ms(remember, repeats)
 
     flat = np.random.default_rng(3).integers(0, config.map_size ** 2, points.shape[0])
     z = points[:, 2].copy()
