@@ -134,6 +134,28 @@ def test_bc_recovers_the_demonstrated_action_and_it_is_not_zero(loss):
     assert np.abs(action).min() > 0.1
 
 
+def test_bfloat16_training_learns_the_same_and_resumes_only_in_bfloat16(tmp_path):
+    """learning.train.precision bfloat16: the updates really run in mixed precision (other weights than float32),
+    the model still recovers the demonstrated action, and a float32 resume of its checkpoint is refused."""
+    dataset = ToyDataset(lambda rng, b: BEST + 0.05 * rng.standard_normal((b, 3)))
+    probe = dataset.sample(64, np.random.default_rng(5))
+    actions = {}
+    for precision in ("float32", "bfloat16"):
+        learning = tiny_learning()
+        learning.train = dataclasses.replace(learning.train, updates=200, checkpoint_every=100, log_every=50,
+                                             precision=precision)
+        train(dataset, "toy", tmp_path / precision, "bc", "none", learning, seed=0, progress=False, plot=False)
+        model = load_model_file(tmp_path / precision / "model.pt")
+        with torch.no_grad():
+            actions[precision] = model.mean_action(probe.maps, probe.prop).mean(0).numpy()
+        assert model.meta["learning"]["train"]["precision"] == precision
+    assert not np.array_equal(actions["float32"], actions["bfloat16"])
+    assert np.abs(actions["bfloat16"] - BEST).max() < 0.15, actions
+    with pytest.raises(CheckpointError, match=r"learning\.train\.precision"):
+        train(dataset, "toy", tmp_path / "bfloat16", "bc", "none", tiny_learning(), seed=0, updates=300,
+              resume=True, progress=False, plot=False)
+
+
 def _weights(path):
     return load_checkpoint(path)["algorithm"]["modules"]
 

@@ -2,7 +2,8 @@
 
 Keys: ``cql_updates_per_s`` (the state encoded once per network per batch and broadcast over the 1 + 3 N actions
 per state), ``cql_updates_per_s_reencode`` (the same update re-running the encoder for every (state, action) pair,
-as the official code did) and their ratio, from the same run; per-ablation rates; ``iql_updates_per_s`` and
+as the official code did) and their ratio, from the same run; ``cql_bfloat16_updates_per_s`` (the update under
+bfloat16 autocast, `train --precision bfloat16`); per-ablation rates; ``iql_updates_per_s`` and
 ``bc_updates_per_s``; and ``score_vapor_256_ms`` / ``score_vapor_256_reencode_ms``: the vapor scorer alone over 256
 candidates on one thread (the whole-tick figures are ``tick_vapor_ms`` in `spot-vapor bench tick`). The batch is
 synthetic (random maps): speed does not depend on the data.
@@ -32,13 +33,18 @@ def synthetic_batch(batch_size: int, map_size: int, seed: int = 0) -> Batch:
                  next_maps=next_maps, next_prop=torch.rand((batch_size, 2), generator=g), done=torch.zeros(batch_size))
 
 
-def updates_per_s(algo, batch, repeats: int, warmup: int = 2) -> float:
+def updates_per_s(algo, batch, repeats: int, warmup: int = 2, bfloat16: bool = False) -> float:
+    """Median updates per second; ``bfloat16``: under autocast, as `train` runs with precision bfloat16."""
+    def update():
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bfloat16):
+            algo.update(batch)
+
     for _ in range(warmup):
-        algo.update(batch)
+        update()
     times = []
     for _ in range(repeats):
         t = time.perf_counter()
-        algo.update(batch)
+        update()
         times.append(time.perf_counter() - t)
     return 1.0 / float(np.median(times))
 
@@ -84,6 +90,8 @@ def run(quick: bool = False) -> dict:
     reencode = make_algorithm("cql-sac", "none", n, learning, reencode_per_action=True)
     result["cql_updates_per_s_reencode"] = updates_per_s(reencode, batch, 1 if quick else 2, warmup=0 if quick else 1)
     result["cql_reencode_slowdown"] = result["cql_updates_per_s"] / result["cql_updates_per_s_reencode"]
+    bf16 = make_algorithm("cql-sac", "none", n, learning)
+    result["cql_bfloat16_updates_per_s"] = updates_per_s(bf16, batch, repeats, bfloat16=True)
     result.update(score_speed(config, 20 if quick else 200))
     torch.set_num_threads(THREADS)
     if not quick:

@@ -7,7 +7,7 @@ model.pt that the ``vapor`` / policy scorers load.
 
 from __future__ import annotations
 
-from spot_vapor.learning.config import ABLATIONS, ALGORITHMS
+from spot_vapor.learning.config import ABLATIONS, ALGORITHMS, PRECISIONS
 
 
 def add_arguments(parser):
@@ -21,11 +21,14 @@ def add_arguments(parser):
     parser.add_argument("--seed", type=int, default=None, help="seed (default: config seed)")
     parser.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: config)")
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: config, 2)")
+    parser.add_argument("--precision", default=None, choices=PRECISIONS,
+                        help="bfloat16: mixed-precision updates, 1.3x faster on a CPU (default: config, float32)")
     parser.add_argument("--config", default=None, help="configuration YAML (default: configs/default.yaml)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
 def main(args) -> int:
+    import dataclasses
     import sys
 
     from spot_vapor.config import ConfigError, load_config
@@ -33,6 +36,8 @@ def main(args) -> int:
     from spot_vapor.learning.trainer import train
 
     config = load_config(args.config)
+    if args.precision is not None:
+        config.learning.train = dataclasses.replace(config.learning.train, precision=args.precision)
     if args.updates is not None and args.updates < 1:
         raise ConfigError("--updates", "", "must be >= 1")
     dataset = OfflineDataset.load(args.dataset)

@@ -116,6 +116,9 @@ class BCConfig:
         return problems
 
 
+PRECISIONS = ("float32", "bfloat16")
+
+
 @dataclass
 class TrainConfig:
     """The trainer: how long, how often to checkpoint / log, where to run."""
@@ -133,12 +136,18 @@ class TrainConfig:
     # rewards (+40, -150) but are ~1.5 % of a dataset: uniformly, a run of 2,000 updates shows each contact to the
     # critic about twice. 0 = uniform sampling, exactly as before the option existed.
     terminal_fraction: float = 0.0
+    # "bfloat16": each update runs under torch.autocast (convolutions and matrix products in bfloat16, weights,
+    # optimizer state and losses in float32). 1.3x faster on this CPU (docs/learning.md, Speed), more on a GPU;
+    # a model trained so is scored in float32 like any other. "float32": the default, exact as before.
+    precision: str = "float32"
 
     def validate(self):
         problems = at_least(self, 1, "updates", "checkpoint_every", "log_every", "threads") + \
             within(self, 0, 1, "terminal_fraction", bounds="[)")
         if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
             problems.append(("device", "must be 'cpu', 'cuda' or 'cuda:N'"))
+        if self.precision not in PRECISIONS:
+            problems.append(("precision", f"must be one of {list(PRECISIONS)}"))
         return problems
 
 

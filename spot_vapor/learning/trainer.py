@@ -158,10 +158,10 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
             if ckpt["learning"].get(section) != learning_dict[section]:
                 raise CheckpointError(str(ckpt_path), f"learning.{section}",
                                       "configuration differs from the checkpoint's; resume needs the same one")
-        # The batch stream depends on the augmentation and the terminal share too (checkpoints without a key were
-        # made before it existed, i.e. without it).
+        # The batch stream depends on the augmentation and the terminal share, the arithmetic on the precision
+        # (checkpoints without a key were made before it existed, i.e. without it).
         made_with = ckpt["learning"].get("train", {})
-        for key, absent in (("mirror_augment", False), ("terminal_fraction", 0.0)):
+        for key, absent in (("mirror_augment", False), ("terminal_fraction", 0.0), ("precision", "float32")):
             if made_with.get(key, absent) != getattr(learning.train, key):
                 raise CheckpointError(str(ckpt_path), f"learning.train.{key}",
                                       "differs from the checkpoint's; resume needs the same one")
@@ -194,7 +194,8 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
         while algorithm.updates < total:
             batch = batch_to(dataset.sample(learning.batch_size, rng, learning.train.mirror_augment,
                                               learning.train.terminal_fraction), device)
-            m = algorithm.update(batch)
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.precision == "bfloat16"):
+                m = algorithm.update(batch)
             for k, v in m.items():
                 sums[k] = sums.get(k, 0.0) + v
             count += 1
