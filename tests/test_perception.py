@@ -367,3 +367,27 @@ def test_a_tree_ahead_in_the_simulator_shows_in_every_map():
     # The goal (6 m ahead) is off the map: the goal map falls straight ahead.
     goal = obs.maps[2]
     assert goal[N - 1, c - 1:c + 1].max() < goal[c, c] < goal[0, c]
+
+
+def test_a_sweep_with_twice_the_azimuths_makes_the_same_intensity_map():
+    """A real VLP-16 at 10 Hz fires 1800 times a revolution, the simulator that trained the critic 900: the eq.-4
+    sums double, so perception scales them by the scan's azimuth step and the maps agree."""
+    from spot_vapor.config import load_config
+    from spot_vapor.driver.sim_backend import SimBackend
+    from spot_vapor.perception.costmaps import scan_cost_maps
+    from spot_vapor.sim.world import load_world
+
+    scaled, raw = {}, {}
+    for count in (900, 1800):
+        # a full scale no cell reaches, so that clipping at 100 does not hide the sums' ratio
+        config = load_config(overrides={"sim.lidar.azimuth_count": count, "perception.intensity_full_scale": 1e8})
+        with SimBackend(load_world("test-bush"), config.sim, seed=0) as backend:
+            backend.stand()
+            backend.sleep(0.5)
+            scan = backend.read_scan()
+        assert scan.azimuth_step_deg == pytest.approx(360.0 / count)
+        scaled[count] = scan_cost_maps(scan, config.perception).intensity
+        raw[count] = compute_cost_maps(scan.points, config.perception).intensity
+    assert raw[1800].sum() == pytest.approx(2 * raw[900].sum(), rel=0.1)   # unscaled: twice the firings, twice the sum
+    assert scaled[1800].sum() == pytest.approx(scaled[900].sum(), rel=0.1)
+    np.testing.assert_array_equal(scaled[900], raw[900])               # the simulator's own step is the reference

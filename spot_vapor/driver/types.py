@@ -73,11 +73,15 @@ class Scan:
             source reports no intensity, e.g. the Spot point-cloud service).
         time_s: backend clock time of the sweep (s).
         source: free-form name of where it came from ("sim", "vlp16-udp", "point-cloud-service").
+        azimuth_step_deg: angle (degrees) between a ring's consecutive firings, or None where the source does not
+            say. The eq.-4 intensity sum grows with the firings per revolution, so perception rescales it to the
+            step its ``intensity_full_scale`` was calibrated on (PerceptionConfig.intensity_reference_azimuth_step_deg).
     """
 
     points: np.ndarray
     time_s: float
     source: str = ""
+    azimuth_step_deg: float | None = None
 
     def __post_init__(self):
         self.points = np.asarray(self.points, dtype=np.float32).reshape(-1, 4)

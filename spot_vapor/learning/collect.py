@@ -9,7 +9,7 @@ skips complete runs and redoes incomplete ones from the start (deterministic, so
 Per tick (``command_rate_hz``, default 10 Hz): read state and the latest scan, ask the driver (wanderer or
 operator) for a command, send it with ``command_duration_s`` (0.5 s, Spot's expiring command), append (state,
 command, perception maps of the scan) to the log, let ``1 / command_rate_hz`` of sim time pass. The maps are
-computed by perception's compute_cost_maps, once per new scan.
+computed by perception's scan_cost_maps, once per new scan.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def collect_run(index: int, seed: int, minutes: float, config: Config, out_dir: 
     """Drive run ``index`` for ``minutes`` of sim time into OUT/run-<index>.vlog (replacing an incomplete file)."""
     from spot_vapor.driver.sim_backend import SimBackend
     from spot_vapor.learning.wander import Wanderer
-    from spot_vapor.perception.costmaps import compute_cost_maps
+    from spot_vapor.perception.costmaps import scan_cost_maps
     from spot_vapor.sim.worldgen import generate_world, world_to_yaml
 
     path = run_path(out_dir, index)
@@ -114,7 +114,7 @@ def collect_run(index: int, seed: int, minutes: float, config: Config, out_dir: 
                               "world_yaml": world_to_yaml(world), "command_rate_hz": cc.command_rate_hz,
                               "command_duration_s": cc.command_duration_s})
                 if scan is not None and scan.time_s != maps_scan_time:
-                    maps, maps_scan_time = compute_cost_maps(scan.points, config.perception), scan.time_s
+                    maps, maps_scan_time = scan_cost_maps(scan, config.perception), scan.time_s
                 command = driver.command(state)
                 backend.send_velocity(*command, cc.command_duration_s)
                 if state.solid_contact is not None and last_contact is None:

@@ -30,7 +30,7 @@ Per tick (``TICK_FIELDS``; units SI, body frame x forward, y left):
     height_map        f2 (n,n)  perception's eq.-5 height cost map, [0, 100]
     intensity_valid   u1        perception's flag: 0 when the scan had points without intensity
 plus optional backend extras declared in the header (e.g. the simulator's ``foot_force`` f4 (4,)); NaN when absent.
-Maps are computed with ``spot_vapor.perception.costmaps.compute_cost_maps`` (the live loop's code) at record time.
+Maps are computed with ``spot_vapor.perception.costmaps.scan_cost_maps`` (the live loop's code) at record time.
 """
 
 from __future__ import annotations
@@ -117,12 +117,12 @@ class LogTick:
 
 
 def tick_from_scan(state: RobotState, command, scan, perception_config, extras=None) -> LogTick:
-    """A LogTick whose maps come from ``scan`` through perception's compute_cost_maps (the live loop's code)."""
-    from spot_vapor.perception.costmaps import compute_cost_maps
+    """A LogTick whose maps come from ``scan`` through perception's scan_cost_maps (the live loop's code)."""
+    from spot_vapor.perception.costmaps import scan_cost_maps
 
     if scan is None:
         return LogTick(state=state, command=command, extras=dict(extras or {}))
-    maps = compute_cost_maps(scan.points, perception_config)
+    maps = scan_cost_maps(scan, perception_config)
     return LogTick(state=state, command=command, intensity_map=maps.intensity, height_map=maps.height,
                    intensity_valid=maps.intensity_valid, scan_time_s=float(scan.time_s), extras=dict(extras or {}))
 

@@ -64,8 +64,11 @@ class PerceptionConfig:
     # Eq. 4 gives sum(intensity)/beta^2 per cell (VLP-16 units per m^2). This sum maps to 100 (values above clip).
     # Calibrated in the simulator (16 x 900 rays, standing at the start of the test worlds, docs/perception.md):
     # bare ground reads 1-3, grass beyond 1.5 m 1-10, bush cells 1-2.5 m away 35-75, a tree trunk 2 m away 100.
-    # It scales with rays per sweep: for a VLP-16 at 0.2 degree azimuth steps (16 x 1800) use twice this.
+    # The sum grows with the firings per revolution: a scan that reports its azimuth step (Scan.azimuth_step_deg;
+    # the simulator's do) has its sums scaled by step / intensity_reference_azimuth_step_deg first, so 16 x 1800
+    # firings at 0.2 degrees make the same maps as the simulator's 16 x 900 at 0.4 degrees.
     intensity_full_scale: float = 150000.0
+    intensity_reference_azimuth_step_deg: float = 0.4   # the sweeps intensity_full_scale was calibrated on
     # Eq. 5: heights (m above the ground under the robot) are clipped to [0, height_full_scale_m] -> [0, 100].
     height_full_scale_m: float = 2.0
     # Body-frame z of the ground under the robot: minus Spot's nominal standing body height (sim.drive.stand_height_m).
@@ -83,7 +86,8 @@ class PerceptionConfig:
         problems = []
         if self.map_size < 2 or self.map_size % 2:
             problems.append(("map_size", "must be an even integer >= 2"))
-        problems += positive(self, "cell_size_m", "goal_weight", "intensity_full_scale", "height_full_scale_m")
+        problems += positive(self, "cell_size_m", "goal_weight", "intensity_full_scale", "height_full_scale_m",
+                             "intensity_reference_azimuth_step_deg")
         if self.stability_min_samples < 2:
             problems.append(("stability_min_samples", "must be >= 2 (a variance needs two samples)"))
         if self.stability_window < self.stability_min_samples:

@@ -170,13 +170,26 @@ def height_map(points: np.ndarray, n: int = _DEFAULTS.map_size, beta: float = _D
     return _height(flat, z, n, ground_z, full_scale_m)
 
 
-def compute_cost_maps(points: np.ndarray, config: PerceptionConfig) -> CostMaps:
-    """All scan maps at once (one binning pass), with the intensity-validity flag. What Perception uses."""
+def scan_cost_maps(scan, config: PerceptionConfig) -> CostMaps:
+    """``compute_cost_maps`` of a Scan, at its own azimuth step: the one call the loop, the recorder and the
+    collector share."""
+    return compute_cost_maps(scan.points, config, scan.azimuth_step_deg)
+
+
+def compute_cost_maps(points: np.ndarray, config: PerceptionConfig, azimuth_step_deg: float | None = None) -> CostMaps:
+    """All scan maps at once (one binning pass), with the intensity-validity flag. What Perception uses.
+
+    ``azimuth_step_deg``: the sweep's angle between a ring's firings (Scan.azimuth_step_deg). Given, the eq.-4 sums
+    are scaled by it / ``config.intensity_reference_azimuth_step_deg`` (twice the firings, half the weight each);
+    None leaves them as they are."""
     n, beta = config.map_size, config.cell_size_m
     flat, z, intensity = _bin_points(points, n, beta, config.robot_box)
     sums, counts, all_finite = _intensity_sums(flat, intensity, n)
+    full_scale = config.intensity_full_scale
+    if azimuth_step_deg is not None and azimuth_step_deg != config.intensity_reference_azimuth_step_deg:
+        full_scale *= config.intensity_reference_azimuth_step_deg / azimuth_step_deg
     return CostMaps(
-        intensity=_scale_intensity(sums, n, beta, config.intensity_full_scale),
+        intensity=_scale_intensity(sums, n, beta, full_scale),
         height=_height(flat, z, n, config.ground_z_m, config.height_full_scale_m),
         mean_intensity=_mean_intensity(sums, counts, n),
         intensity_valid=all_finite,

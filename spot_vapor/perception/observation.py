@@ -91,7 +91,7 @@ class Perception:
         cfg = self.config
         self.tracker.push(state)
         points = scan.points if scan is not None else np.empty((0, 4), dtype=np.float32)
-        scan_maps = compute_cost_maps(points, cfg)
+        scan_maps = compute_cost_maps(points, cfg, scan.azimuth_step_deg if scan is not None else None)
         remembered = None
         if self.memory is not None:
             self.memory.update(state, scan)

@@ -128,6 +128,7 @@ class Lidar:
         self.directions_body = ray_directions(config)          # (R, 3) unit vectors, body frame
         self.sensor_offset_body = np.array([0.0, 0.0, config.mount_z_m])
         self.ray_count = len(self.directions_body)
+        self.azimuth_step_deg = 360.0 / config.azimuth_count
         self.occupancy: OccupancyGrid | None = None
         self.ground_body = -1
         self._plan_key = None      # pose the cached cull plan was made for
@@ -206,7 +207,8 @@ class Lidar:
             & (measured <= cfg.max_range_m)
         idx = np.nonzero(keep)[0]
         if len(idx) == 0:
-            return Scan(points=np.zeros((0, 4), np.float32), time_s=time_s, source="sim")
+            return Scan(points=np.zeros((0, 4), np.float32), time_s=time_s, source="sim",
+                        azimuth_step_deg=self.azimuth_step_deg)
 
         rho = self._reflectivities(body_ids[idx], link_ids[idx], reflectivity_of)
         # over all rays, then picked: cheaper than gathering both (N, 3) arrays first
@@ -218,7 +220,7 @@ class Lidar:
         points = np.empty((len(idx), 4), dtype=np.float32)
         points[:, :3] = self.sensor_offset_body + self.directions_body[idx] * measured[idx, None]
         points[:, 3] = intensity
-        return Scan(points=points, time_s=time_s, source="sim")
+        return Scan(points=points, time_s=time_s, source="sim", azimuth_step_deg=self.azimuth_step_deg)
 
     def _cast_prisms(self, origin: np.ndarray, dirs_world: np.ndarray):
         """Like ``_cast`` over all rays, computed against ``self.prisms`` and the ground plane; None where the
