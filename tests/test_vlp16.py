@@ -104,7 +104,7 @@ def test_receiver_assembles_sweeps_from_udp_and_ignores_junk():
         while receiver.sweeps < 2 and time.time() < deadline:
             time.sleep(0.01)
         assert receiver.sweeps == 2 and receiver.bad_packets == 1
-        points, when = receiver.latest()
+        points, when, _ = receiver.latest()
         assert abs(when - time.time()) < 3
         dist, _ = nearest(points, sweep_b)
         assert np.all(dist <= bound(sweep_b))
@@ -136,13 +136,15 @@ def test_emulator_streams_the_simulators_points():
             server.robot.scan_frozen = True       # no newer sweep: what arrived last is what was sent last
         time.sleep(0.3)
         sent = server._sender.last_sent
-        points, _ = receiver.latest()
+        points, _, step = receiver.latest()
     finally:
         server.stop()
         receiver.close()
     expected = sent.points.astype(np.float64).copy()
     expected[:, 2] -= mount
     assert len(points) == len(expected) > 1000
+    # the simulator's 900 azimuths come through as its 0.4 deg step: perception then leaves the sums as they are
+    assert step == 360.0 / config.sim.lidar.azimuth_count
     dist, idx = nearest(points, expected)
     rng = np.linalg.norm(expected[:, :3], axis=1)
     # The simulator casts rays at exactly the VLP-16 laser angles from the sensor centre: quantisation and the real
@@ -166,6 +168,19 @@ def real_like_packets(count=8, step=40, seed=0):
     packets["return_mode"], packets["product_id"] = vlp16.RETURN_MODE_STRONGEST, vlp16.PRODUCT_ID_VLP16
     raw = packets.tobytes()
     return [raw[k * vlp16.PACKET_SIZE:(k + 1) * vlp16.PACKET_SIZE] for k in range(count)]
+
+
+def test_the_azimuth_step_is_read_from_the_stream_whatever_the_encoding():
+    """A spinning VLP-16 at 10 Hz (blocks 0.4 deg apart, two firing sequences each: 0.2 deg a firing), and the
+    emulator's encoding of 900- and 1800-azimuth sweeps (one column per block, a filler block after it), some
+    columns without any return (sky)."""
+    assert vlp16.azimuth_step_deg(real_like_packets(count=150, step=40)) == pytest.approx(0.2)
+    assert vlp16.azimuth_step_deg(real_like_packets(count=150, step=20)) == pytest.approx(0.1)
+    for count in (900, 1800):
+        sweep = grid_sweep(3, azimuth_count=count)
+        sweep = sweep[np.random.default_rng(0).random(len(sweep)) < 0.5]          # misses everywhere
+        assert vlp16.azimuth_step_deg(vlp16.encode_sweep(sweep)) == pytest.approx(360.0 / count)
+    assert vlp16.azimuth_step_deg([]) is None
 
 
 def test_an_independent_decoder_reads_real_sensor_packets_like_we_do():

@@ -326,8 +326,8 @@ class SpotBackend(BackendBase):
         s = self.settings
         sweep = self._receiver.latest() if self._receiver is not None else None
         if sweep is not None:
-            points, received = sweep
-            scan = Scan(points=self._to_body(points), time_s=received, source="vlp16-udp")
+            points, received, step = sweep
+            scan = Scan(points=self._to_body(points), time_s=received, source="vlp16-udp", azimuth_step_deg=step)
             if not self._vlp16_announced:
                 self._vlp16_announced = True
                 self._log(f"LiDAR: VLP-16 packets on UDP port {self.velodyne_port} (xyz + intensity)")

@@ -163,6 +163,29 @@ def decode_packets(datas) -> np.ndarray:
     return np.stack([x[valid], y[valid], z[valid], refl[valid]], axis=1).astype(np.float32)
 
 
+def azimuth_step_deg(datas) -> float | None:
+    """Angle (degrees) between a laser's consecutive firings in these packets, or None with fewer than two.
+
+    The median spacing of the firing sequences that returned anything: a spinning VLP-16 fires two sequences per
+    block, the second half a block step later (0.2 deg at 10 Hz, 1800 a revolution); the emulator's stream puts
+    one column in each block's first sequence and an empty filler block after it, so counting blocks would
+    mislead. Sequences with no return (sky) leave gaps, which the median passes over."""
+    datas = list(datas)
+    if not datas:
+        return None
+    blocks = np.frombuffer(b"".join(datas), dtype=_PACKET)["blocks"]            # (P, 12)
+    az = blocks["azimuth"].astype(np.float64)
+    gaps = (np.roll(az, -1, axis=1) - az) % 36000.0
+    gaps[:, -1] = gaps[:, -2]
+    returned = blocks["channels"]["distance"] > 0                                # (P, 12, 32)
+    first, second = returned[..., :LASERS].any(-1), returned[..., LASERS:].any(-1)
+    columns = np.concatenate([az[first], (az + gaps / 2.0)[second]])
+    columns = np.unique(np.round(columns).astype(np.int64) % 36000)             # hundredths of a degree
+    if len(columns) < 2:
+        return None
+    return float(np.median(np.diff(columns))) / 100.0
+
+
 def decode_packet(data: bytes) -> tuple[np.ndarray, int]:
     """Decode one data packet.
 

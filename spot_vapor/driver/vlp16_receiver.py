@@ -3,7 +3,8 @@
 ``Vlp16Receiver(port, host="127.0.0.1")`` binds a UDP socket and decodes every packet (spot_vapor.driver.vlp16). A
 sweep ends when the azimuth wraps (a new revolution starts) or when no packet arrived for ``idle_flush_s`` (a
 sender that bursts one revolution at a time). ``latest()`` returns the newest complete sweep as
-``(points (N, 4) float32 sensor frame, local receive time s)`` or None; ``packets_received`` counts valid packets,
+``(points (N, 4) float32 sensor frame, local receive time s, azimuth step deg or None)`` or None (the step:
+``vlp16.azimuth_step_deg``, which perception needs to scale the intensity sums); ``packets_received`` counts valid packets,
 ``bad_packets`` counts datagrams that were not VLP-16 data packets (ignored, e.g. position packets on port 8308 never
 arrive here, but a misdirected sender might).
 
@@ -35,7 +36,7 @@ class Vlp16Receiver:
         self.port = self._sock.getsockname()[1]
         self._idle_flush_s = idle_flush_s
         self._lock = threading.Lock()
-        self._latest: tuple[np.ndarray, float] | None = None
+        self._latest: tuple[np.ndarray, float, float | None] | None = None
         self._pending: list[bytes] = []   # raw packets of the sweep being assembled
         self._last_azimuth: int | None = None
         self._sweep_first_azimuth: int | None = None
@@ -47,15 +48,16 @@ class Vlp16Receiver:
         self._thread = threading.Thread(target=self._run, name="vlp16-receiver", daemon=True)
         self._thread.start()
 
-    def latest(self) -> tuple[np.ndarray, float] | None:
+    def latest(self) -> tuple[np.ndarray, float, float | None] | None:
         with self._lock:
             return self._latest
 
     def _flush(self, when: float) -> None:
         if self._pending:
             points = vlp16.decode_packets(self._pending)   # one vectorised decode per sweep
+            step = vlp16.azimuth_step_deg(self._pending)
             with self._lock:
-                self._latest = (points, when)
+                self._latest = (points, when, step)
                 self.sweeps += 1
         self._pending = []
 

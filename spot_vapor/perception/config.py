@@ -65,8 +65,8 @@ class PerceptionConfig:
     # Calibrated in the simulator (16 x 900 rays, standing at the start of the test worlds, docs/perception.md):
     # bare ground reads 1-3, grass beyond 1.5 m 1-10, bush cells 1-2.5 m away 35-75, a tree trunk 2 m away 100.
     # The sum grows with the firings per revolution: a scan that reports its azimuth step (Scan.azimuth_step_deg;
-    # the simulator's do) has its sums scaled by step / intensity_reference_azimuth_step_deg first, so 16 x 1800
-    # firings at 0.2 degrees make the same maps as the simulator's 16 x 900 at 0.4 degrees.
+    # the simulator's and the VLP-16 stream's do) has its sums scaled by step / intensity_reference_azimuth_step_deg
+    # first, so a VLP-16 at 10 Hz (16 x 1800, 0.2 degrees) makes the same maps as the simulator's 16 x 900.
     intensity_full_scale: float = 150000.0
     intensity_reference_azimuth_step_deg: float = 0.4   # the sweeps intensity_full_scale was calibrated on
     # Eq. 5: heights (m above the ground under the robot) are clipped to [0, height_full_scale_m] -> [0, 100].
