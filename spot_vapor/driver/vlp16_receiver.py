@@ -4,9 +4,9 @@
 sweep ends when the azimuth wraps (a new revolution starts) or when no packet arrived for ``idle_flush_s`` (a
 sender that bursts one revolution at a time). ``latest()`` returns the newest complete sweep as
 ``(points (N, 4) float32 sensor frame, local receive time s, azimuth step deg or None)`` or None (the step:
-``vlp16.azimuth_step_deg``, which perception needs to scale the intensity sums); ``packets_received`` counts valid packets,
-``bad_packets`` counts datagrams that were not VLP-16 data packets (ignored, e.g. position packets on port 8308 never
-arrive here, but a misdirected sender might).
+``vlp16.azimuth_step_deg``, which perception needs to scale the intensity sums). ``packets_received`` counts valid
+packets, ``bad_packets`` counts datagrams that were not VLP-16 data packets (ignored, e.g. position packets on port
+8308 never arrive here, but a misdirected sender might).
 
 Sweep time is the local wall-clock time (time.time()) at which the sweep's last packet arrived: the HAL works in
 local time and the packets' own microseconds-past-the-hour carry no date.
