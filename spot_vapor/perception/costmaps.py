@@ -171,8 +171,10 @@ def height_map(points: np.ndarray, n: int = _DEFAULTS.map_size, beta: float = _D
 
 
 def scan_cost_maps(scan, config: PerceptionConfig) -> CostMaps:
-    """``compute_cost_maps`` of a Scan, at its own azimuth step: the one call the loop, the recorder and the
-    collector share."""
+    """``compute_cost_maps`` of a Scan, at its own azimuth step (None: no scan, empty maps): the one call the loop's
+    perception, the recorder and the collector share."""
+    if scan is None:
+        return compute_cost_maps(np.empty((0, 4), dtype=np.float32), config)
     return compute_cost_maps(scan.points, config, scan.azimuth_step_deg)
 
 
@@ -186,7 +188,7 @@ def compute_cost_maps(points: np.ndarray, config: PerceptionConfig, azimuth_step
     flat, z, intensity = _bin_points(points, n, beta, config.robot_box)
     sums, counts, all_finite = _intensity_sums(flat, intensity, n)
     full_scale = config.intensity_full_scale
-    if azimuth_step_deg is not None and azimuth_step_deg != config.intensity_reference_azimuth_step_deg:
+    if azimuth_step_deg is not None:      # the reference step itself gives a factor of exactly 1.0
         full_scale *= config.intensity_reference_azimuth_step_deg / azimuth_step_deg
     return CostMaps(
         intensity=_scale_intensity(sums, n, beta, full_scale),

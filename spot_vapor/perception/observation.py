@@ -11,7 +11,7 @@ import numpy as np
 
 from spot_vapor.driver.types import RobotState, Scan
 from spot_vapor.perception.config import PerceptionConfig
-from spot_vapor.perception.costmaps import compute_cost_maps, goal_map, world_to_body
+from spot_vapor.perception.costmaps import goal_map, scan_cost_maps, world_to_body
 from spot_vapor.perception.memory import TerrainMemory
 from spot_vapor.perception.stability import StabilityModel, StabilityTracker, load_stability_model
 
@@ -90,8 +90,7 @@ class Perception:
             raise RuntimeError("Perception.observe called before reset(goal_world_xy, start_xy)")
         cfg = self.config
         self.tracker.push(state)
-        points = scan.points if scan is not None else np.empty((0, 4), dtype=np.float32)
-        scan_maps = compute_cost_maps(points, cfg, scan.azimuth_step_deg if scan is not None else None)
+        scan_maps = scan_cost_maps(scan, cfg)
         remembered = None
         if self.memory is not None:
             self.memory.update(state, scan)
