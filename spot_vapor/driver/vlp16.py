@@ -136,6 +136,14 @@ def encode_sweep(points: np.ndarray, timestamp_us: int = 0) -> list[bytes]:
     return [raw[k * PACKET_SIZE:(k + 1) * PACKET_SIZE] for k in range(count)]
 
 
+def _block_steps(az: np.ndarray) -> np.ndarray:
+    """(P, 12) azimuth step (hundredths) from each block to the next; a packet's last block repeats the step
+    before it (the manual's rule for the precise azimuth)."""
+    gaps = (np.roll(az, -1, axis=1) - az) % 36000.0
+    gaps[:, -1] = gaps[:, -2]
+    return gaps
+
+
 def decode_packets(datas) -> np.ndarray:
     """Decode several data packets at once (vectorised); see decode_packet. Returns (M, 4) float32."""
     datas = list(datas)
@@ -149,8 +157,7 @@ def decode_packets(datas) -> np.ndarray:
     if np.any(blocks["flag"] != BLOCK_FLAG):
         raise PacketError("data block without the 0xFFEE flag")
     az = blocks["azimuth"].astype(np.float64)
-    gaps = (np.roll(az, -1, axis=1) - az) % 36000.0
-    gaps[:, -1] = gaps[:, -2]
+    gaps = _block_steps(az)
     azimuth = (az[..., None] + gaps[..., None] * _CHANNEL_FRACTION) % 36000.0     # (P, 12, 32) hundredths
     distance = blocks["channels"]["distance"].astype(np.float64) * DISTANCE_UNIT_M
     refl = blocks["channels"]["reflectivity"].astype(np.float32)
@@ -175,8 +182,7 @@ def azimuth_step_deg(datas) -> float | None:
         return None
     blocks = np.frombuffer(b"".join(datas), dtype=_PACKET)["blocks"]            # (P, 12)
     az = blocks["azimuth"].astype(np.float64)
-    gaps = (np.roll(az, -1, axis=1) - az) % 36000.0
-    gaps[:, -1] = gaps[:, -2]
+    gaps = _block_steps(az)
     returned = blocks["channels"]["distance"] > 0                                # (P, 12, 32)
     first, second = returned[..., :LASERS].any(-1), returned[..., LASERS:].any(-1)
     columns = np.concatenate([az[first], (az + gaps / 2.0)[second]])
