@@ -82,10 +82,13 @@ class AdmissibleFilter:
         centres = np.stack([xy[..., 0:1] + ox * np.cos(yaw)[..., None],
                             xy[..., 1:2] + ox * np.sin(yaw)[..., None]], axis=-1)     # (K, T, C, 2)
         here = np.stack([self.offsets, np.zeros_like(self.offsets)], axis=-1)           # (C, 2)
-        along = self._overlap_at(grid, centres.reshape(-1, 2)).reshape(centres.shape[:-1]).max(axis=(1, 2))
-        now = float(self._overlap_at(grid, here).max())
-        inside_now = lookup(grid.astype(np.float64), here, self.cell_size_m, outside=0.0) > 0          # (C,)
-        enters = (lookup(grid.astype(np.float64), centres, self.cell_size_m, outside=0.0) > 0) & ~inside_now
+        # One search over the traced points and the footprint now (the padded grid is built once).
+        overlaps = self._overlap_at(grid, np.concatenate([centres.reshape(-1, 2), here]))
+        along = overlaps[:-len(here)].reshape(centres.shape[:-1]).max(axis=(1, 2))
+        now = float(overlaps[-len(here):].max())
+        solid_f = grid.astype(np.float64)
+        inside_now = lookup(solid_f, here, self.cell_size_m, outside=0.0) > 0                          # (C,)
+        enters = (lookup(solid_f, centres, self.cell_size_m, outside=0.0) > 0) & ~inside_now
         return np.where(enters.any(axis=(1, 2)), np.inf, along), now
 
     def _overlap_at(self, grid: np.ndarray, points: np.ndarray) -> np.ndarray:
