@@ -106,20 +106,15 @@ def run(quick: bool = False) -> dict:
     perception = Perception(config, model)
     perception.reset((20.0, 0.0), (0.0, 0.0))
 
-    def observe():
+    def next_tick() -> tuple[RobotState, Scan]:
         # A new scan time each call: the terrain memory skips a scan it has already seen.
         k = next(counter)
-        perception.observe(states[k % 64], Scan(points=points, time_s=0.1 * k, source="bench"))
+        return states[k % 64], Scan(points=points, time_s=0.1 * k, source="bench")
 
-    result["observe_ms"], result["observe_p90_ms"] = _median_ms(observe, repeats)
+    result["observe_ms"], result["observe_p90_ms"] = _median_ms(lambda: perception.observe(*next_tick()), repeats)
     memory = TerrainMemory(config.memory, config.robot_box, config.ground_z_m, config.cell_size_m)
     memory.reset((0.0, 0.0), (20.0, 0.0))
-
-    def remember():
-        k = next(counter)
-        memory.update(states[k % 64], Scan(points=points, time_s=0.1 * k, source="bench"))
-
-    result["memory_update_ms"], _ = _median_ms(remember, repeats)
+    result["memory_update_ms"], _ = _median_ms(lambda: memory.update(*next_tick()), repeats)
 
     flat = np.random.default_rng(3).integers(0, config.map_size ** 2, points.shape[0])
     z = points[:, 2].copy()
