@@ -24,10 +24,12 @@ A low log closer than ~1.7 m is below the VLP-16's lowest ring: the solid cells 
 
 from __future__ import annotations
 
-import numpy as np
-from scipy.ndimage import maximum_filter
+import math
 
-from spot_vapor.control.arcs import lookup, rollout
+import numpy as np
+from numba import njit
+
+from spot_vapor.control.arcs import rollout
 from spot_vapor.control.config import ControlConfig
 from spot_vapor.perception.costmaps import cell_centers
 
@@ -78,53 +80,27 @@ class AdmissibleFilter:
         c = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
         grid = np.asarray(solid, dtype=bool)
         xy, yaw = rollout(c, self.stopping_horizon(c), TRACE_RATE_HZ)                    # (K, T, 2), (K, T)
-        ox = self.offsets[None, None, :]
-        centres = np.stack([xy[..., 0:1] + ox * np.cos(yaw)[..., None],
-                            xy[..., 1:2] + ox * np.sin(yaw)[..., None]], axis=-1)     # (K, T, C, 2)
-        here = np.stack([self.offsets, np.zeros_like(self.offsets)], axis=-1)           # (C, 2)
-        # One search over the traced points and the footprint now (the padded grid is built once).
-        overlaps = self._overlap_at(grid, np.concatenate([centres.reshape(-1, 2), here]))
-        along = overlaps[:-len(here)].reshape(centres.shape[:-1]).max(axis=(1, 2))
-        now = float(overlaps[-len(here):].max())
-        solid_f = grid.astype(np.float64)
-        inside_now = lookup(solid_f, here, self.cell_size_m, outside=0.0) > 0                          # (C,)
-        enters = (lookup(solid_f, centres, self.cell_size_m, outside=0.0) > 0) & ~inside_now
-        return np.where(enters.any(axis=(1, 2)), np.inf, along), now
-
-    def _overlap_at(self, grid: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """(P,) overlap of a footprint circle centred at each body-frame point (P, 2) with the solid discs.
-
-        Only the solid cells near a point's own cell can reach it: a cell k cells away has its centre at least
-        (k - 1/2) cells away, so the cells within k_max = ceil(reach / cell + 1/2) - 1 of it are searched (k_max = 1
-        by default: 9 cells) instead of every solid cell (which cost 90 ms a tick once the terrain memory held a few
-        hundred)."""
         beta, n = self.cell_size_m, grid.shape[0]
         # A solid cell counts as a disc of a quarter cell around its centre: its returns lie on the object's
         # surface somewhere in the cell, so the centre is within half a cell of them either way; a full half-cell
         # disc on top of the footprint's margin made a 1.1 m gap between two trunks impassable.
         reach = SOLID_CELL_RADIUS * beta + self.config.footprint_radius_m
+        # Only the solid cells near a point's own cell can reach it: a cell k cells away has its centre at least
+        # (k - 1/2) cells away, so the cells within k_max = ceil(reach / cell + 1/2) - 1 of it are searched (k_max
+        # = 1 by default: 9 cells) instead of every solid cell (which cost 90 ms a tick once the terrain memory held
+        # a few hundred). The grid is padded by k_max empty cells, so that points just off the map still see its
+        # edge cells and no neighbour index leaves the array.
         k_max = int(np.ceil(reach / beta + 0.5)) - 1
-        # The grid padded by k_max empty cells, so that points just off the map still see its edge cells and no
-        # neighbour index leaves the array (np.clip lands it on padding, which is never solid).
         padded = np.pad(grid, k_max)
-        size = padded.shape[0]
-        rows = np.floor(points[:, 0] / beta).astype(np.intp) + n // 2 + k_max
-        cols = np.floor(points[:, 1] / beta).astype(np.intp) + n // 2 + k_max
-        # Points with no solid cell among their neighbours overlap nothing: test only the others.
-        near = maximum_filter(padded, size=2 * k_max + 1, mode="constant", cval=False)
-        test = np.flatnonzero((rows >= 0) & (rows < size) & (cols >= 0) & (cols < size))
-        test = test[near[rows[test], cols[test]]]
-        distance = np.full(len(points), np.inf)
-        if len(test):
-            xs, ys = cell_centers(size, beta)            # the same centres as the unpadded grid's, shifted by k_max
-            ks = np.arange(-k_max, k_max + 1)
-            r = np.clip(rows[test, None] + ks, 0, size - 1)                                  # (P', k)
-            q = np.clip(cols[test, None] + ks, 0, size - 1)
-            squared = (points[test, 0, None] - xs[r])[:, :, None] ** 2 + \
-                (points[test, 1, None] - ys[q])[:, None, :] ** 2                              # (P', k, k)
-            solid_there = padded[r[:, :, None], q[:, None, :]]
-            distance[test] = np.sqrt(np.where(solid_there, squared, np.inf).reshape(len(test), -1).min(axis=1))
-        return np.maximum(reach - distance, 0.0)
+        xs, ys = cell_centers(padded.shape[0], beta)    # the same centres as the unpadded grid's, shifted by k_max
+        # One search over the traced footprint circles and the footprint now, which come last.
+        points = _footprint_centres(np.ascontiguousarray(xy), np.cos(yaw), np.sin(yaw), self.offsets)
+        overlaps, in_solid = _overlap_at(points, padded, xs, ys, beta, n // 2 + k_max, k_max, reach)
+        circles = len(self.offsets)
+        along = overlaps[:-circles].reshape(len(c), -1).max(axis=1, initial=0.0)
+        now = float(overlaps[-circles:].max())
+        enters = (in_solid[:-circles].reshape(len(c), -1, circles) & ~in_solid[-circles:]).any(axis=(1, 2))
+        return np.where(enters, np.inf, along), now
 
     def mask(self, obs, candidates: np.ndarray) -> np.ndarray:
         c = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
@@ -140,3 +116,46 @@ class AdmissibleFilter:
         keep = along <= now + (GRAZE_TOLERANCE_M if now > 0.0 else 0.0) + 1e-9
         keep |= np.all(np.abs(c) < 1e-9, axis=1)       # standing still is always allowed
         return keep
+
+
+@njit(cache=True, nogil=True)
+def _footprint_centres(xy, cos_yaw, sin_yaw, offsets):
+    """(K T C + C, 2) body-frame centres of the C footprint circles at each of the K x T poses (xy (K, T, 2),
+    cos / sin of yaw (K, T)), in that order, then the C circles now (the pose at the origin)."""
+    arcs, steps = cos_yaw.shape
+    circles = offsets.shape[0]
+    out = np.zeros((arcs * steps * circles + circles, 2))
+    p = 0
+    for k in range(arcs):
+        for t in range(steps):
+            for i in range(circles):
+                out[p, 0] = xy[k, t, 0] + offsets[i] * cos_yaw[k, t]
+                out[p, 1] = xy[k, t, 1] + offsets[i] * sin_yaw[k, t]
+                p += 1
+    out[p:, 0] = offsets
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _overlap_at(points, padded, xs, ys, beta, centre, k_max, reach):
+    """(P,) overlap (m, >= 0) of a footprint circle centred at each body point (P, 2) with the solid discs of
+    ``padded`` (cell centres xs, ys), and (P,) whether the point lies in a solid cell (off the map: never).
+    ``centre`` is the padded index of the cell whose corner is the body origin (n/2 + k_max). The numpy version
+    of this search built (P, 3, 3) arrays: 1.1 ms a tick for 226 candidates; this one, with identical results,
+    about 0.3 ms."""
+    size = padded.shape[0]
+    overlap = np.zeros(points.shape[0])
+    in_solid = np.zeros(points.shape[0], dtype=np.bool_)
+    for p in range(points.shape[0]):
+        x, y = points[p, 0], points[p, 1]
+        row, col = int(np.floor(x / beta)) + centre, int(np.floor(y / beta)) + centre
+        if not (0 <= row < size and 0 <= col < size):
+            continue                       # beyond the padding: no solid cell within reach
+        in_solid[p] = padded[row, col]
+        nearest = math.inf                 # squared distance to the nearest solid centre among the neighbours
+        for r in range(max(row - k_max, 0), min(row + k_max, size - 1) + 1):
+            for q in range(max(col - k_max, 0), min(col + k_max, size - 1) + 1):
+                if padded[r, q]:
+                    nearest = min(nearest, (x - xs[r]) ** 2 + (y - ys[q]) ** 2)
+        overlap[p] = max(reach - math.sqrt(nearest), 0.0)
+    return overlap, in_solid
