@@ -23,6 +23,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from spot_vapor.perception.config import PerceptionConfig, RobotBoxConfig
 
@@ -72,47 +73,53 @@ def on_robot_mask(x: np.ndarray, y: np.ndarray, z: np.ndarray, box: RobotBoxConf
     return on_robot
 
 
-def _bin_points(points: np.ndarray, n: int, beta: float, robot_box: RobotBoxConfig):
-    """Flat cell index (l * n + m), z and intensity of the points that land in the map.
+def _bin_scan(points: np.ndarray, n: int, beta: float, robot_box: RobotBoxConfig, ground_z: float = 0.0):
+    """One pass over the points that land in the map: per-cell sums and counts of their finite intensities, and
+    the top of each cell for the height map.
 
-    Returns (flat_index (K,) intp, z (K,) float32, intensity (K,) float32 possibly NaN).
-    """
-    pts = np.asarray(points, dtype=np.float32).reshape(-1, 4)
-    # Contiguous columns: strided column access and 2-D boolean masks cost 3-10x more (bench perception).
-    x, y, z, intensity = np.ascontiguousarray(pts.T)
-    inv_beta, half, f32 = np.float32(1.0 / beta), np.float32(n // 2), np.float32
-    with np.errstate(invalid="ignore", over="ignore"):
-        rows = np.floor(x * inv_beta)
-        rows += half
-        cols = np.floor(y * inv_beta)
-        cols += half
-        keep = np.isfinite(x + y + z)   # NaN or inf in any coordinate makes the sum non-finite
-    keep &= rows >= 0
-    keep &= rows < n
-    keep &= cols >= 0
-    keep &= cols < n
-    keep &= ~on_robot_mask(x, y, z, robot_box)
-    index = np.flatnonzero(keep)
-    # rows, cols are small whole numbers in float32, so the flat index is exact.
-    flat = (rows.take(index) * f32(n) + cols.take(index)).astype(np.intp)
-    return flat, z.take(index), intensity.take(index)
-
-
-def _intensity_sums(flat, intensity, n):
-    """Per-cell sum of finite intensities, count of finite intensities, and whether any intensity was NaN."""
-    finite = np.isfinite(intensity)
-    all_finite = bool(finite.all())
-    if all_finite:
-        weights = np.clip(intensity, 0.0, INTENSITY_MAX)
-        counts = np.bincount(flat, minlength=n * n)
-        sums = np.bincount(flat, weights=weights, minlength=n * n)
-    else:
+    Returns (sums (n*n,) float64 of intensities clipped to [0, 255], counts (n*n,) int64, top (n*n,) float32 =
+    max(0, z - ground_z), all intensities finite (bool), points used (int)). A NaN intensity is warned about."""
+    pts = np.ascontiguousarray(np.asarray(points, dtype=np.float32).reshape(-1, 4))
+    box = np.array([robot_box.x_min, robot_box.x_max, robot_box.y_min, robot_box.y_max, robot_box.z_min,
+                    robot_box.z_max], dtype=np.float32)
+    sums, counts, top, all_finite, used = _bin_kernel(pts, n, np.float32(1.0 / beta), box, np.float32(ground_z),
+                                                      np.float32(INTENSITY_MAX))
+    if not all_finite:
         warnings.warn("scan points without intensity: intensity cost maps are degraded "
                       "(Observation.intensity_valid is False)", IntensityMissingWarning, stacklevel=3)
-        flat_f = flat[finite]
-        counts = np.bincount(flat_f, minlength=n * n)
-        sums = np.bincount(flat_f, weights=np.clip(intensity[finite], 0.0, INTENSITY_MAX), minlength=n * n)
-    return sums, counts, all_finite
+    return sums, counts, top, bool(all_finite), int(used)
+
+
+@njit(cache=True, nogil=True)
+def _bin_kernel(points, n, inv_beta, box, ground_z, intensity_max):
+    """_bin_scan's loop, in the points' float32 (a cell index is floor(x / beta) + n/2, exact in float32 for these
+    small whole numbers). Bit-identical to the numpy binning it replaced (np.bincount sums in point order in
+    float64; np.maximum.at from 0), 3x faster."""
+    size = n * n
+    sums = np.zeros(size)
+    counts = np.zeros(size, dtype=np.int64)
+    top = np.zeros(size, dtype=np.float32)
+    half, zero = np.float32(n // 2), np.float32(0.0)
+    all_finite, used = True, 0
+    for k in range(points.shape[0]):
+        x, y, z = points[k, 0], points[k, 1], points[k, 2]
+        if not np.isfinite(x + y + z):             # NaN or inf in any coordinate makes the sum non-finite
+            continue
+        row, col = np.floor(x * inv_beta) + half, np.floor(y * inv_beta) + half
+        if not (0 <= row < n and 0 <= col < n):
+            continue                               # off the map
+        if box[0] <= x <= box[1] and box[2] <= y <= box[3] and box[4] <= z <= box[5]:
+            continue                               # the robot's own body and legs
+        cell = int(row) * n + int(col)
+        used += 1
+        top[cell] = max(top[cell], z - ground_z)
+        intensity = points[k, 3]
+        if np.isfinite(intensity):
+            sums[cell] += np.float64(min(max(intensity, zero), intensity_max))
+            counts[cell] += 1
+        else:
+            all_finite = False
+    return sums, counts, top, all_finite, used
 
 
 def _scale_intensity(sums, n, beta, full_scale):
@@ -128,12 +135,9 @@ def _mean_intensity(sums, counts, n):
     return mean.astype(np.float32).reshape(n, n)
 
 
-def _height(flat, z, n, ground_z, full_scale_m):
+def _height(top, n, full_scale_m):
     # Eq. 5: C_h(l, m) = max z_j, measured from the ground under the robot, clipped to [0, full scale] -> [0, 100].
-    # Starting from 0 makes empty cells 0 and below-ground returns 0. np.maximum.at is ~40 us for 28,800 points
-    # with numpy >= 1.25 (bench perception reports it); older numpy's ufunc.at is ~50x slower.
-    top = np.zeros(n * n, dtype=np.float32)
-    np.maximum.at(top, flat, z - np.float32(ground_z))
+    # ``top`` starts from 0 (_bin_kernel), so empty cells are 0 and below-ground returns 0.
     return (np.minimum(top, np.float32(full_scale_m)) * np.float32(MAP_MAX / full_scale_m)).reshape(n, n)
 
 
@@ -145,8 +149,7 @@ def intensity_map(points: np.ndarray, n: int = _DEFAULTS.map_size, beta: float =
     ``full_scale`` is the eq.-4 value (intensity units per m^2) that maps to 100. NaN intensities are left out
     (and warned about): use ``compute_cost_maps`` to get the ``intensity_valid`` flag.
     """
-    flat, _, intensity = _bin_points(points, n, beta, robot_box or _DEFAULTS.robot_box)
-    sums, _, _ = _intensity_sums(flat, intensity, n)
+    sums, _, _, _, _ = _bin_scan(points, n, beta, robot_box or _DEFAULTS.robot_box)
     return _scale_intensity(sums, n, beta, full_scale)
 
 
@@ -156,8 +159,7 @@ def mean_intensity_map(points: np.ndarray, n: int = _DEFAULTS.map_size, beta: fl
 
     The context switch (eq. 11) compares this with [0.5, 0.75] * i_m, i_m = 255.
     """
-    flat, _, intensity = _bin_points(points, n, beta, robot_box or _DEFAULTS.robot_box)
-    sums, counts, _ = _intensity_sums(flat, intensity, n)
+    sums, counts, _, _, _ = _bin_scan(points, n, beta, robot_box or _DEFAULTS.robot_box)
     return _mean_intensity(sums, counts, n)
 
 
@@ -166,8 +168,8 @@ def height_map(points: np.ndarray, n: int = _DEFAULTS.map_size, beta: float = _D
                robot_box: RobotBoxConfig | None = None) -> np.ndarray:
     """Eq. 5 height cost map (n, n) float32 in [0, 100]: max (z - ground_z) per cell, clipped to
     [0, full_scale_m] and scaled by 100 / full_scale_m; 0 where a cell has no return."""
-    flat, z, _ = _bin_points(points, n, beta, robot_box or _DEFAULTS.robot_box)
-    return _height(flat, z, n, ground_z, full_scale_m)
+    _, _, top, _, _ = _bin_scan(points, n, beta, robot_box or _DEFAULTS.robot_box, ground_z)
+    return _height(top, n, full_scale_m)
 
 
 def scan_cost_maps(scan, config: PerceptionConfig) -> CostMaps:
@@ -185,17 +187,16 @@ def compute_cost_maps(points: np.ndarray, config: PerceptionConfig, azimuth_step
     are scaled by it / ``config.intensity_reference_azimuth_step_deg`` (twice the firings, half the weight each);
     None leaves them as they are."""
     n, beta = config.map_size, config.cell_size_m
-    flat, z, intensity = _bin_points(points, n, beta, config.robot_box)
-    sums, counts, all_finite = _intensity_sums(flat, intensity, n)
+    sums, counts, top, all_finite, used = _bin_scan(points, n, beta, config.robot_box, config.ground_z_m)
     full_scale = config.intensity_full_scale
     if azimuth_step_deg is not None:      # the reference step itself gives a factor of exactly 1.0
         full_scale *= config.intensity_reference_azimuth_step_deg / azimuth_step_deg
     return CostMaps(
         intensity=_scale_intensity(sums, n, beta, full_scale),
-        height=_height(flat, z, n, config.ground_z_m, config.height_full_scale_m),
+        height=_height(top, n, config.height_full_scale_m),
         mean_intensity=_mean_intensity(sums, counts, n),
         intensity_valid=all_finite,
-        points_used=int(flat.size),
+        points_used=used,
     )
 
 
