@@ -10,13 +10,13 @@ maps. Keys:
     stability_push_ms  StabilityTracker.push + features, per tick
     observe_ms         Perception.observe end to end (maps + terrain memory + goal + stability), a new scan each call
     memory_update_ms   TerrainMemory.update alone (perception/memory.py), a new scan each call
-    maximum_at_us      the np.maximum.at scatter alone (numpy < 1.25 is ~50x slower here)
 """
 
 from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 
 from spot_vapor.driver.types import NUM_JOINTS, RobotState, Scan
@@ -83,7 +83,8 @@ def run(quick: bool = False) -> dict:
     repeats = 50 if quick else 500
     config = PerceptionConfig()
     points = synthetic_scan(0)
-    result: dict = {"scan_points": int(points.shape[0]), "repeats": repeats, "numpy": np.__version__}
+    result: dict = {"scan_points": int(points.shape[0]), "repeats": repeats, "numpy": np.__version__,
+                    "numba": numba.__version__}
 
     result["costmap_ms"], result["costmap_p90_ms"] = _median_ms(lambda: compute_cost_maps(points, config), repeats)
     result["goal_map_ms"], _ = _median_ms(lambda: goal_map(np.array([8.0, 3.0]), 20.0), repeats)
@@ -116,13 +117,6 @@ def run(quick: bool = False) -> dict:
     memory.reset((0.0, 0.0), (20.0, 0.0))
     result["memory_update_ms"], _ = _median_ms(lambda: memory.update(*next_tick()), repeats)
 
-    flat = np.random.default_rng(3).integers(0, config.map_size ** 2, points.shape[0])
-    z = points[:, 2].copy()
-
-    def scatter():
-        np.maximum.at(np.zeros(config.map_size ** 2, np.float32), flat, z)
-
-    result["maximum_at_us"] = _median_ms(scatter, repeats)[0] * 1e3
     result["costmap_budget_ms"] = 1.0
     result["costmap_within_budget"] = result["costmap_ms"] <= 1.0
     return result

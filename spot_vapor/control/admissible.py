@@ -59,6 +59,9 @@ class AdmissibleFilter:
         self.intensity_max = config.context.intensity_max
         self.cell_size_m = cell_size_m
         self.offsets = footprint_offsets(self.config)
+        # Compile the search kernels now (a few seconds once per process, less from numba's disk cache), not in
+        # the first tick of a run.
+        self.overlap(np.zeros((2, 2), dtype=bool), np.zeros((1, 3)))
 
     def stopping_horizon(self, candidates: np.ndarray) -> float:
         """Seconds every candidate is traced for: one command period, then the braking time of the fastest."""

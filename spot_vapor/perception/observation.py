@@ -71,6 +71,7 @@ class Perception:
         m = self.config.memory
         self.memory = TerrainMemory(m, self.config.robot_box, self.config.ground_z_m, self.config.cell_size_m) \
             if m.enabled else None
+        scan_cost_maps(None, self.config)      # compiles the cost maps' kernel now, not in the first tick
 
     def reset(self, goal_world_xy, start_xy) -> None:
         self.goal_world = np.asarray(goal_world_xy, dtype=np.float64).reshape(2)
