@@ -199,3 +199,91 @@ def test_an_independent_decoder_reads_real_sensor_packets_like_we_do():
     r = np.linalg.norm(theirs[:, :3], axis=1)
     assert np.all(dist <= r * math.radians(0.0051) + 1e-4), dist.max()
     assert np.array_equal(ours[idx, 3], theirs[:, 3])
+
+
+def dual_return_packets(count=8, step=40, seed=0):
+    """Packets as a VLP-16 in dual-return mode sends them: block pairs at one azimuth, ``step`` hundredths from
+    pair to pair, the first block of a pair holding the last return, the second the strongest (the second strongest
+    when the last was the strongest), both the same where there was one return. Also returns, for each pair, the
+    channels' stronger return (distance, reflectivity), (count, 6, 32) each."""
+    rng = np.random.default_rng(seed)
+    shape = (count, 6, 32)
+    last, other = rng.integers(500, 30000, shape), rng.integers(500, 30000, shape)
+    last_refl, other_refl = rng.integers(0, 256, shape), rng.integers(0, 256, shape)
+    one_return = rng.random(shape) < 0.3
+    other[one_return], other_refl[one_return] = last[one_return], last_refl[one_return]
+    last[:, :, 5] = other[:, :, 5] = 0                                   # a laser that saw nothing (sky)
+    packets = np.zeros(count, dtype=vlp16._PACKET)
+    blocks = packets["blocks"]
+    blocks["flag"] = vlp16.BLOCK_FLAG
+    blocks["azimuth"] = np.repeat((1000 + step * np.arange(count * 6)) % 36000, 2).reshape(count, 12)
+    blocks["channels"]["distance"] = np.stack([last, other], axis=2).reshape(count, 12, 32)
+    blocks["channels"]["reflectivity"] = np.stack([last_refl, other_refl], axis=2).reshape(count, 12, 32)
+    packets["return_mode"], packets["product_id"] = vlp16.RETURN_MODE_DUAL, vlp16.PRODUCT_ID_VLP16
+    raw = packets.tobytes()
+    stronger = other_refl >= last_refl
+    strongest = (np.where(stronger, other, last), np.where(stronger, other_refl, last_refl))
+    return [raw[k * vlp16.PACKET_SIZE:(k + 1) * vlp16.PACKET_SIZE] for k in range(count)], strongest
+
+
+def test_dual_return_packets_decode_to_the_strongest_return_of_each_firing():
+    """A sensor left in dual-return mode must not double the intensity sums of eq. 4: each firing decodes to its
+    strongest return, the points a strongest-mode sensor would have sent for the same firings, in the same order;
+    the firing step is read as in strongest mode."""
+    dual, (distance, reflectivity) = dual_return_packets(count=8, step=40)
+    single = np.zeros(4, dtype=vlp16._PACKET)          # the same 48 firings, 12 to a packet, strongest mode
+    blocks = single["blocks"]
+    blocks["flag"] = vlp16.BLOCK_FLAG
+    blocks["azimuth"] = ((1000 + 40 * np.arange(48)) % 36000).reshape(4, 12)
+    blocks["channels"]["distance"] = distance.reshape(4, 12, 32)
+    blocks["channels"]["reflectivity"] = reflectivity.reshape(4, 12, 32)
+    single["return_mode"], single["product_id"] = vlp16.RETURN_MODE_STRONGEST, vlp16.PRODUCT_ID_VLP16
+    raw = single.tobytes()
+    expected = vlp16.decode_packets([raw[k * vlp16.PACKET_SIZE:(k + 1) * vlp16.PACKET_SIZE] for k in range(4)])
+    decoded = vlp16.decode_packets(dual)
+    assert len(decoded) == 8 * 6 * 31                       # one point per firing that returned, not two
+    np.testing.assert_allclose(decoded, expected, atol=1e-5)
+    assert vlp16.azimuth_step_deg(dual) == pytest.approx(0.2)
+
+
+def test_an_independent_decoder_places_dual_return_points_where_we_do():
+    """velodyne-decoder keeps both returns of a dual-return stream; ours keeps the stronger of each firing, which
+    must be one of its points (position within its 0.01 deg azimuth rounding, same intensity)."""
+    vd = pytest.importorskip("velodyne_decoder")
+    packets, _ = dual_return_packets()
+    decoder = vd.ScanDecoder(vd.Config(model=vd.Model.VLP16))
+    block_s = 12 * vlp16.BLOCK_TIME_US * 1e-6
+    vector = vd.PacketVector([vd.VelodynePacket(k * block_s, np.frombuffer(p, np.uint8)) for k, p in enumerate(packets)])
+    _, theirs = decoder.decode(vector)
+    ours = vlp16.decode_packets(packets)
+    assert len(theirs) > len(ours) == 8 * 6 * 31
+    dist, idx = nearest(theirs[:, :4].astype(np.float64), ours)
+    r = np.linalg.norm(ours[:, :3], axis=1)
+    assert np.all(dist <= r * math.radians(0.0051) + 1e-4), dist.max()
+    assert np.array_equal(theirs[idx, 3], ours[:, 3])
+
+
+def test_packets_of_another_mode_or_model_are_refused_with_the_reason_and_the_receiver_logs_it(caplog):
+    good = vlp16.encode_sweep(grid_sweep(azimuth_count=24))[0]
+    unknown_mode, hi_res = bytearray(good), bytearray(good)
+    unknown_mode[1204] = 0x3B
+    hi_res[1205] = 0x24
+    with pytest.raises(vlp16.PacketError, match="0x3b is none of the VLP-16's"):
+        vlp16.decode_packets([bytes(unknown_mode)])
+    with pytest.raises(vlp16.PacketError, match="0x24 is a Puck Hi-Res"):
+        vlp16.check_packet(bytes(hi_res))
+    receiver = Vlp16Receiver(0)
+    try:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        with caplog.at_level("WARNING", logger="spot_vapor.driver.vlp16_receiver"):
+            for _ in range(3):
+                sock.sendto(bytes(hi_res), ("127.0.0.1", receiver.port))
+            deadline = time.time() + 3
+            while receiver.bad_packets < 3 and time.time() < deadline:
+                time.sleep(0.01)
+        sock.close()
+        assert receiver.bad_packets == 3 and receiver.sweeps == 0
+        warnings = [r.getMessage() for r in caplog.records if "Puck Hi-Res" in r.getMessage()]
+        assert len(warnings) == 1, warnings             # once per reason, not once per datagram
+    finally:
+        receiver.close()

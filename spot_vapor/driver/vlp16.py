@@ -7,7 +7,14 @@ Packet layout (VLP-16 user manual, "Data Packet Format", single-return mode), 12
         32 channels x 3 bytes: uint16 LE distance in 2 mm units (0 = no return), uint8 calibrated reflectivity 0..255
             channels 0..15 = firing sequence 0 (laser ids 0..15), channels 16..31 = firing sequence 1
     uint32 LE timestamp, microseconds past the top of the hour
-    uint8 return mode (0x37 strongest), uint8 product id (0x22 VLP-16)
+    uint8 return mode (0x37 strongest, 0x38 last, 0x39 dual), uint8 product id (0x22 VLP-16)
+
+Return modes: strongest and last have the layout above. In dual mode the blocks come in pairs with the same azimuth,
+the first holding the last return of each channel and the second the strongest (or, when the last return is the
+strongest, the second strongest; identical data when there was one return). Decoding keeps, per channel, the
+stronger of the pair: exactly what strongest mode reports, so the intensity maps (eq. 4) see one return per firing
+in every mode (dual returns kept as they come would double every intensity sum). Any other mode byte, or the
+product id of another Velodyne model (other laser angles), is a PacketError naming it.
 
 Decoding follows the manual's "precise azimuth" and calibration:
 - lasers fire 2.304 us apart, sequences 55.296 us apart, a block lasts 110.592 us, so channel (sequence s, laser i)
@@ -41,7 +48,12 @@ BLOCKS_PER_PACKET = 12
 LASERS = 16
 BLOCK_FLAG = 0xEEFF  # bytes FF EE on the wire, read as little-endian uint16 -> 0xEEFF
 RETURN_MODE_STRONGEST = 0x37
-PRODUCT_ID_VLP16 = 0x22
+RETURN_MODE_LAST = 0x38
+RETURN_MODE_DUAL = 0x39
+RETURN_MODES = {RETURN_MODE_STRONGEST: "strongest", RETURN_MODE_LAST: "last", RETURN_MODE_DUAL: "dual"}
+PRODUCT_ID_VLP16 = 0x22   # also the Puck LITE
+# Velodyne models whose packets look the same but whose lasers point elsewhere: refused rather than mis-decoded.
+OTHER_PRODUCTS = {0x21: "HDL-32E", 0x24: "Puck Hi-Res", 0x28: "VLP-32C"}
 DISTANCE_UNIT_M = 0.002
 MAX_DISTANCE_M = 65535 * DISTANCE_UNIT_M
 DEFAULT_PORT = 2368
@@ -137,56 +149,92 @@ def encode_sweep(points: np.ndarray, timestamp_us: int = 0) -> list[bytes]:
 
 
 def _block_steps(az: np.ndarray) -> np.ndarray:
-    """(P, 12) azimuth step (hundredths) from each block to the next; a packet's last block repeats the step
+    """(P, B) azimuth step (hundredths) from each block to the next; a packet's last block repeats the step
     before it (the manual's rule for the precise azimuth)."""
     gaps = (np.roll(az, -1, axis=1) - az) % 36000.0
     gaps[:, -1] = gaps[:, -2]
     return gaps
 
 
-def decode_packets(datas) -> np.ndarray:
-    """Decode several data packets at once (vectorised); see decode_packet. Returns (M, 4) float32."""
-    datas = list(datas)
+def _packets(datas: list[bytes]) -> np.ndarray:
+    """The datagrams as a (P,) _PACKET array, after checking size, block flags, return mode and product id."""
     for data in datas:
         if len(data) != PACKET_SIZE:
             raise PacketError(f"expected a {PACKET_SIZE}-byte VLP-16 data packet, got {len(data)} bytes")
+    packets = np.frombuffer(b"".join(datas), dtype=_PACKET)
+    if np.any(packets["blocks"]["flag"] != BLOCK_FLAG):
+        raise PacketError("data block without the 0xFFEE flag")
+    for mode in np.unique(packets["return_mode"]):
+        if int(mode) not in RETURN_MODES:
+            raise PacketError(f"return mode byte 0x{int(mode):02x} is none of the VLP-16's (0x37 strongest, "
+                              "0x38 last, 0x39 dual)")
+    for product in np.unique(packets["product_id"]):
+        if int(product) in OTHER_PRODUCTS:
+            raise PacketError(f"product id 0x{int(product):02x} is a {OTHER_PRODUCTS[int(product)]}, not a VLP-16: "
+                              "its lasers point at other elevations than this decoder's")
+    return packets
+
+
+def _firings(packets: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(azimuth (P, B) hundredths, distance (P, B, 32) raw units, reflectivity (P, B, 32)) of each run of packets
+    in one return mode: B = 12 blocks for strongest and last mode; B = 6 for dual mode, each block pair reduced to
+    the stronger return of every channel (the module docstring)."""
+    dual = packets["return_mode"] == RETURN_MODE_DUAL
+    runs = [packets] if dual.all() or not dual.any() else [packets[k:k + 1] for k in range(len(packets))]
+    out = []
+    for run in runs:
+        blocks = run["blocks"]
+        if run["return_mode"][0] != RETURN_MODE_DUAL:
+            out.append((blocks["azimuth"].astype(np.float64), blocks["channels"]["distance"],
+                        blocks["channels"]["reflectivity"]))
+            continue
+        pairs = blocks.reshape(len(run), BLOCKS_PER_PACKET // 2, 2)
+        channels = pairs["channels"]                                                 # (P, 6, 2, 32)
+        second = channels["reflectivity"][:, :, 1] >= channels["reflectivity"][:, :, 0]
+        out.append((pairs["azimuth"][:, :, 0].astype(np.float64),
+                    np.where(second, channels["distance"][:, :, 1], channels["distance"][:, :, 0]),
+                    np.where(second, channels["reflectivity"][:, :, 1], channels["reflectivity"][:, :, 0])))
+    return out
+
+
+def decode_packets(datas) -> np.ndarray:
+    """Decode several data packets at once (vectorised); see decode_packet. Returns (M, 4) float32."""
+    datas = list(datas)
     if not datas:
         return np.zeros((0, 4), np.float32)
-    packets = np.frombuffer(b"".join(datas), dtype=_PACKET)
-    blocks = packets["blocks"]                                                    # (P, 12)
-    if np.any(blocks["flag"] != BLOCK_FLAG):
-        raise PacketError("data block without the 0xFFEE flag")
-    az = blocks["azimuth"].astype(np.float64)
-    gaps = _block_steps(az)
-    azimuth = (az[..., None] + gaps[..., None] * _CHANNEL_FRACTION) % 36000.0     # (P, 12, 32) hundredths
-    distance = blocks["channels"]["distance"].astype(np.float64) * DISTANCE_UNIT_M
-    refl = blocks["channels"]["reflectivity"].astype(np.float32)
     omega = np.radians(np.tile(LASER_ELEVATION_DEG, 2))
     offset = np.tile(LASER_VERTICAL_OFFSET_M, 2)
-    alpha = np.radians(azimuth / 100.0)
-    horiz = distance * np.cos(omega)
-    x, y, z = horiz * np.cos(alpha), -horiz * np.sin(alpha), distance * np.sin(omega) + offset
-    valid = distance > 0
-    return np.stack([x[valid], y[valid], z[valid], refl[valid]], axis=1).astype(np.float32)
+    points = []
+    for az, raw_distance, reflectivity in _firings(_packets(datas)):
+        gaps = _block_steps(az)
+        azimuth = (az[..., None] + gaps[..., None] * _CHANNEL_FRACTION) % 36000.0     # (P, B, 32) hundredths
+        distance = raw_distance.astype(np.float64) * DISTANCE_UNIT_M
+        alpha = np.radians(azimuth / 100.0)
+        horiz = distance * np.cos(omega)
+        x, y, z = horiz * np.cos(alpha), -horiz * np.sin(alpha), distance * np.sin(omega) + offset
+        valid = distance > 0
+        points.append(np.stack([x[valid], y[valid], z[valid], reflectivity[valid].astype(np.float32)], axis=1))
+    return np.concatenate(points).astype(np.float32)
 
 
 def azimuth_step_deg(datas) -> float | None:
     """Angle (degrees) between a laser's consecutive firings in these packets, or None with fewer than two.
 
     The median spacing of the firing sequences that returned anything: a spinning VLP-16 fires two sequences per
-    block, the second half a block step later (0.2 deg at 10 Hz, 1800 a revolution); the emulator's stream puts
-    one column in each block's first sequence and an empty filler block after it, so counting blocks would
-    mislead. Sequences with no return (sky) leave gaps, which the median passes over."""
+    block, the second half a block step later (0.2 deg at 10 Hz, 1800 a revolution; a dual-return block pair is
+    one block here); the emulator's stream puts one column in each block's first sequence and an empty filler
+    block after it, so counting blocks would mislead. Sequences with no return (sky) leave gaps, which the median
+    passes over."""
     datas = list(datas)
     if not datas:
         return None
-    blocks = np.frombuffer(b"".join(datas), dtype=_PACKET)["blocks"]            # (P, 12)
-    az = blocks["azimuth"].astype(np.float64)
-    gaps = _block_steps(az)
-    returned = blocks["channels"]["distance"] > 0                                # (P, 12, 32)
-    first, second = returned[..., :LASERS].any(-1), returned[..., LASERS:].any(-1)
-    columns = np.concatenate([az[first], (az + gaps / 2.0)[second]])
-    columns = np.unique(np.round(columns).astype(np.int64) % 36000)             # hundredths of a degree
+    columns = []
+    for az, distance, _ in _firings(_packets(datas)):
+        gaps = _block_steps(az)
+        returned = distance > 0                                                      # (P, B, 32)
+        first, second = returned[..., :LASERS].any(-1), returned[..., LASERS:].any(-1)
+        columns += [az[first], (az + gaps / 2.0)[second]]
+    columns = np.unique(np.round(np.concatenate(columns)).astype(np.int64) % 36000)  # hundredths of a degree
     if len(columns) < 2:
         return None
     return float(np.median(np.diff(columns))) / 100.0
@@ -208,12 +256,9 @@ def decode_packet(data: bytes) -> tuple[np.ndarray, int]:
 
 
 def check_packet(data: bytes) -> None:
-    """Raise PacketError unless ``data`` is a VLP-16 data packet (size and every block's flag)."""
-    if len(data) != PACKET_SIZE:
-        raise PacketError(f"expected a {PACKET_SIZE}-byte VLP-16 data packet, got {len(data)} bytes")
-    flags = struct.unpack_from("<" + "H98x" * BLOCKS_PER_PACKET, data, 0)
-    if any(flag != BLOCK_FLAG for flag in flags):
-        raise PacketError("data block without the 0xFFEE flag")
+    """Raise PacketError unless ``data`` is a VLP-16 data packet (size, every block's flag, a VLP-16 return mode
+    and not another model's product id)."""
+    _packets([data])
 
 
 def first_azimuth(data: bytes) -> int:

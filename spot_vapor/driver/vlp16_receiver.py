@@ -6,7 +6,8 @@ sender that bursts one revolution at a time). ``latest()`` returns the newest co
 ``(points (N, 4) float32 sensor frame, local receive time s, azimuth step deg or None)`` or None (the step:
 ``vlp16.azimuth_step_deg``, which perception needs to scale the intensity sums). ``packets_received`` counts valid
 packets, ``bad_packets`` counts datagrams that were not VLP-16 data packets (ignored, e.g. position packets on port
-8308 never arrive here, but a misdirected sender might).
+8308 never arrive here, but a misdirected sender might, or a sensor of another model). The first datagram ignored
+for each reason is logged as a warning, with the reason (vlp16.PacketError's message).
 
 Sweep time is the local wall-clock time (time.time()) at which the sweep's last packet arrived: the HAL works in
 local time and the packets' own microseconds-past-the-hour carry no date.
@@ -14,6 +15,7 @@ local time and the packets' own microseconds-past-the-hour carry no date.
 
 from __future__ import annotations
 
+import logging
 import socket
 import threading
 import time
@@ -21,6 +23,8 @@ import time
 import numpy as np
 
 from spot_vapor.driver import vlp16
+
+log = logging.getLogger(__name__)
 
 
 class Vlp16Receiver:
@@ -43,6 +47,7 @@ class Vlp16Receiver:
         self._last_packet_time = 0.0
         self.packets_received = 0
         self.bad_packets = 0
+        self._reasons_logged: set[str] = set()
         self.sweeps = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="vlp16-receiver", daemon=True)
@@ -76,8 +81,11 @@ class Vlp16Receiver:
             try:
                 azimuth = vlp16.first_azimuth(data)
                 vlp16.check_packet(data)
-            except vlp16.PacketError:
+            except vlp16.PacketError as error:
                 self.bad_packets += 1
+                if str(error) not in self._reasons_logged:
+                    self._reasons_logged.add(str(error))
+                    log.warning("VLP-16 receiver on port %d: ignoring datagrams: %s", self.port, error)
                 continue
             self.packets_received += 1
             if self._last_azimuth is not None and azimuth < self._last_azimuth:
