@@ -100,9 +100,10 @@ class AdmissibleFilter:
         points = _footprint_centres(np.ascontiguousarray(xy), np.cos(yaw), np.sin(yaw), self.offsets)
         overlaps, in_solid = _overlap_at(points, padded, xs, ys, beta, n // 2 + k_max, k_max, reach)
         circles = len(self.offsets)
-        along = overlaps[:-circles].reshape(len(c), -1).max(axis=1, initial=0.0)
+        traced = yaw.shape + (circles,)                                                   # (K, T, C)
+        along = overlaps[:-circles].reshape(traced).max(axis=(1, 2), initial=0.0)
         now = float(overlaps[-circles:].max())
-        enters = (in_solid[:-circles].reshape(len(c), -1, circles) & ~in_solid[-circles:]).any(axis=(1, 2))
+        enters = (in_solid[:-circles].reshape(traced) & ~in_solid[-circles:]).any(axis=(1, 2))
         return np.where(enters, np.inf, along), now
 
     def mask(self, obs, candidates: np.ndarray) -> np.ndarray:

@@ -132,25 +132,39 @@ class TerrainMemory:
     def solid_in_body(self, x: float, y: float, yaw: float, n: int, beta: float) -> np.ndarray:
         """(n, n) bool robot-centric grid (costmaps.py layout) of the remembered solid cells, for a robot at odom
         pose (x, y, yaw): each body cell takes the memory cell under its centre."""
-        out = np.zeros((n, n), dtype=bool)
         if self.frame is None:
-            return out
+            return np.zeros((n, n), dtype=bool)
         xs, ys = cell_centers(n, beta)
-        bx, by = np.meshgrid(xs, ys, indexing="ij")          # (n, n): rows along body x, columns along body y
-        c, s = math.cos(yaw), math.sin(yaw)
-        j, i, inside = self.frame.index(x + c * bx - s * by, y + s * bx + c * by)
-        solid = self.solid
-        out[inside] = solid[j[inside], i[inside]]
-        return out
+        f = self.frame
+        return _resample_solid(xs, ys, np.array([x, y, math.cos(yaw), math.sin(yaw)]),
+                               np.array([f.x0, f.y0, f.cell, f.ny, f.nx], dtype=np.float64), self.solid)
+
+
+@njit(cache=True, nogil=True)
+def _resample_solid(xs, ys, pose, frame, solid):
+    """TerrainMemory.solid_in_body's loop: (n, n) body cells (centres xs along body x, ys along body y), each
+    taking the ``solid`` (ny, nx) memory cell under its centre (GridFrame.index's arithmetic); cells off the
+    memory's grid are not solid."""
+    rx, ry, c, s = pose[0], pose[1], pose[2], pose[3]
+    x0, y0, cell, ny, nx = frame[0], frame[1], frame[2], int(frame[3]), int(frame[4])
+    out = np.zeros((xs.shape[0], ys.shape[0]), dtype=np.bool_)
+    for row in range(xs.shape[0]):
+        for col in range(ys.shape[0]):
+            i = np.floor((rx + c * xs[row] - s * ys[col] - x0) / cell)
+            j = np.floor((ry + s * xs[row] + c * ys[col] - y0) / cell)
+            if 0 <= i < nx and 0 <= j < ny:
+                out[row, col] = solid[int(j), int(i)]
+    return out
 
 
 def _compile_kernel() -> None:
-    """Compile the scan kernel now (about a second once per process, less from numba's disk cache), not at the
+    """Compile the scan kernels now (about a second once per process, less from numba's disk cache), not at the
     first scan of a run, where the robot would wait on it. Later calls cost microseconds."""
     f64, grid = np.zeros(5), np.zeros(1)
     _accumulate_scan(np.zeros((0, 4), dtype=np.float32), np.zeros(4), np.zeros(6, dtype=np.float32), f64, f64,
                      np.zeros(0), np.zeros(1, dtype=np.int32), np.zeros(1, dtype=np.float32), np.zeros(1, dtype=bool),
                      np.zeros(1, dtype=bool), grid, np.zeros(1, dtype=np.int64))
+    _resample_solid(np.zeros(1), np.zeros(1), np.zeros(4), np.ones(5), np.zeros((1, 1), dtype=bool))
 
 
 @njit(cache=True, nogil=True)
