@@ -278,6 +278,8 @@ def test_admissible_overlap_is_the_exact_distance_to_every_solid_cell_also_at_th
     off_map = (np.abs(traced) >= 4 * BETA).any(axis=-1)
     decided_off_map = expected.max(axis=(1, 2)) > np.where(off_map, 0.0, expected).max(axis=(1, 2))
     assert (decided_off_map & finite).any(), "some arcs come closest to an edge cell after leaving the map"
+    along, now = adm.overlap(solid, np.zeros((0, 3)))                  # no candidates: nothing to trace
+    assert along.shape == (0,) and now == brute(here).max()
 
 
 def test_admissibility_can_be_switched_off():
