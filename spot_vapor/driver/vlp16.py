@@ -176,8 +176,9 @@ def _packets(datas: list[bytes]) -> np.ndarray:
 
 
 def _firings(packets: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """(azimuth (P, B) hundredths, distance (P, B, 32) raw units, reflectivity (P, B, 32)) of each run of packets
-    in one return mode: B = 12 blocks for strongest and last mode; B = 6 for dual mode, each block pair reduced to
+    """(azimuth (P, B) hundredths, distance (P, B, 32) raw units, reflectivity (P, B, 32)) of the packets, in one
+    group when they share a layout (one packet per group if single- and dual-return packets are mixed, as around a
+    mode change): B = 12 blocks for strongest and last mode; B = 6 for dual mode, each block pair reduced to
     the stronger return of every channel (the module docstring)."""
     dual = packets["return_mode"] == RETURN_MODE_DUAL
     runs = [packets] if dual.all() or not dual.any() else [packets[k:k + 1] for k in range(len(packets))]

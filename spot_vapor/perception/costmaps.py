@@ -61,18 +61,6 @@ def cell_centers(n: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
     return offsets.copy(), offsets.copy()
 
 
-def on_robot_mask(x: np.ndarray, y: np.ndarray, z: np.ndarray, box: RobotBoxConfig) -> np.ndarray:
-    """(N,) bool: body-frame points inside the robot's own box (its body and legs), which no map uses."""
-    t = x.dtype.type    # compare in the points' own precision (float32 scans stay float32)
-    on_robot = x >= t(box.x_min)
-    on_robot &= x <= t(box.x_max)
-    on_robot &= y >= t(box.y_min)
-    on_robot &= y <= t(box.y_max)
-    on_robot &= z >= t(box.z_min)
-    on_robot &= z <= t(box.z_max)
-    return on_robot
-
-
 def _bin_scan(points: np.ndarray, n: int, beta: float, robot_box: RobotBoxConfig, ground_z: float = 0.0):
     """One pass over the points that land in the map: per-cell sums and counts of their finite intensities, and
     the top of each cell for the height map.
