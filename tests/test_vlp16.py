@@ -244,6 +244,10 @@ def test_dual_return_packets_decode_to_the_strongest_return_of_each_firing():
     assert len(decoded) == 8 * 6 * 31                       # one point per firing that returned, not two
     np.testing.assert_allclose(decoded, expected, atol=1e-5)
     assert vlp16.azimuth_step_deg(dual) == pytest.approx(0.2)
+    # Around a mode change a sweep holds both kinds: each packet decodes by its own mode.
+    strongest_mode = [raw[k * vlp16.PACKET_SIZE:(k + 1) * vlp16.PACKET_SIZE] for k in range(4)]
+    np.testing.assert_allclose(vlp16.decode_packets(strongest_mode[:2] + dual[4:]),
+                               np.concatenate([expected[:2 * 12 * 31], decoded[4 * 6 * 31:]]), atol=1e-5)
 
 
 def test_an_independent_decoder_places_dual_return_points_where_we_do():
