@@ -61,6 +61,12 @@ def cell_centers(n: int, beta: float) -> tuple[np.ndarray, np.ndarray]:
     return offsets.copy(), offsets.copy()
 
 
+def robot_box_bounds(box: RobotBoxConfig) -> np.ndarray:
+    """(6,) float32 [x_min, x_max, y_min, y_max, z_min, z_max]: the box as the point kernels test it, in the
+    points' own precision (scans are float32)."""
+    return np.array([box.x_min, box.x_max, box.y_min, box.y_max, box.z_min, box.z_max], dtype=np.float32)
+
+
 def _bin_scan(points: np.ndarray, n: int, beta: float, robot_box: RobotBoxConfig, ground_z: float = 0.0):
     """One pass over the points that land in the map: per-cell sums and counts of their finite intensities, and
     the top of each cell for the height map.
@@ -68,10 +74,8 @@ def _bin_scan(points: np.ndarray, n: int, beta: float, robot_box: RobotBoxConfig
     Returns (sums (n*n,) float64 of intensities clipped to [0, 255], counts (n*n,) int64, top (n*n,) float32 =
     max(0, z - ground_z), all intensities finite (bool), points used (int)). A NaN intensity is warned about."""
     pts = np.ascontiguousarray(np.asarray(points, dtype=np.float32).reshape(-1, 4))
-    box = np.array([robot_box.x_min, robot_box.x_max, robot_box.y_min, robot_box.y_max, robot_box.z_min,
-                    robot_box.z_max], dtype=np.float32)
-    sums, counts, top, all_finite, used = _bin_kernel(pts, n, np.float32(1.0 / beta), box, np.float32(ground_z),
-                                                      np.float32(INTENSITY_MAX))
+    sums, counts, top, all_finite, used = _bin_kernel(pts, n, np.float32(1.0 / beta), robot_box_bounds(robot_box),
+                                                      np.float32(ground_z), np.float32(INTENSITY_MAX))
     if not all_finite:
         warnings.warn("scan points without intensity: intensity cost maps are degraded "
                       "(Observation.intensity_valid is False)", IntensityMissingWarning, stacklevel=3)

@@ -36,7 +36,7 @@ import numpy as np
 from numba import njit
 
 from spot_vapor.perception.config import MemoryConfig, RobotBoxConfig
-from spot_vapor.perception.costmaps import INTENSITY_MAX, cell_centers
+from spot_vapor.perception.costmaps import INTENSITY_MAX, cell_centers, robot_box_bounds
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,10 @@ class GridFrame:
         inside = (i >= 0) & (i < self.nx) & (j >= 0) & (j < self.ny)
         return j, i, inside
 
+    def as_array(self) -> np.ndarray:
+        """[x0, y0, cell, ny, nx] float64, as the kernels below take the frame."""
+        return np.array([self.x0, self.y0, self.cell, self.ny, self.nx], dtype=np.float64)
+
     def center(self, j, i):
         """Odom (x, y) of cell centres."""
         return self.x0 + (np.asarray(i) + 0.5) * self.cell, self.y0 + (np.asarray(j) + 0.5) * self.cell
@@ -67,7 +71,8 @@ class TerrainMemory:
     grids in ``frame``; ``solid_in_body(x, y, yaw, n, beta)`` resamples the solid cells into a robot-centric grid."""
 
     def __init__(self, config: MemoryConfig, robot_box: RobotBoxConfig, ground_z_m: float, cell_size_m: float):
-        self.config, self.robot_box, self.ground_z = config, robot_box, float(ground_z_m)
+        self.config, self.ground_z = config, float(ground_z_m)
+        self._box = robot_box_bounds(robot_box)
         self.cell = float(cell_size_m)
         self.frame: GridFrame | None = None
         self.last_scan_time = math.nan
@@ -85,7 +90,6 @@ class TerrainMemory:
         self.ground_seen = np.zeros((ny, nx), dtype=bool)
         self.shadow = np.zeros((ny, nx), dtype=bool)
         self.marked = np.zeros((ny, nx), dtype=bool)
-        self._sums, self._counts = np.zeros(ny * nx), np.zeros(ny * nx, dtype=np.int64)   # one scan's, reused
         self.last_scan_time = math.nan
 
     def update(self, state, scan) -> None:
@@ -95,17 +99,15 @@ class TerrainMemory:
         if scan is None or not state.is_finite() or scan.time_s == self.last_scan_time:
             return
         self.last_scan_time = scan.time_s
-        cfg, f, box = self.config, self.frame, self.robot_box
+        cfg, f = self.config, self.frame
         steps = np.arange(f.cell, cfg.shadow_m + 1e-9, f.cell) if cfg.shadow_m > 0 else np.zeros(0)
         _accumulate_scan(
             np.ascontiguousarray(np.asarray(scan.points, dtype=np.float32).reshape(-1, 4)),
-            np.array([state.x, state.y, math.cos(state.yaw), math.sin(state.yaw)]),
-            np.array([box.x_min, box.x_max, box.y_min, box.y_max, box.z_min, box.z_max], dtype=np.float32),
-            np.array([f.x0, f.y0, f.cell, f.ny, f.nx], dtype=np.float64),
+            np.array([state.x, state.y, math.cos(state.yaw), math.sin(state.yaw)]), self._box, f.as_array(),
             np.array([self.ground_z, cfg.low_min_m, cfg.low_max_m, cfg.solid_intensity * INTENSITY_MAX,
                       cfg.dense_intensity * INTENSITY_MAX], dtype=np.float64),
             steps, self.bright_low_hits.reshape(-1), self.elevated_intensity.reshape(-1),
-            self.ground_seen.reshape(-1), self.shadow.reshape(-1), self._sums, self._counts)
+            self.ground_seen.reshape(-1), self.shadow.reshape(-1))
 
     def mark_dense(self, xy: np.ndarray) -> None:
         """Mark the cells under odom points (K, 2) as dense (what the robot got stuck in: control/recovery.py)."""
@@ -135,9 +137,8 @@ class TerrainMemory:
         if self.frame is None:
             return np.zeros((n, n), dtype=bool)
         xs, ys = cell_centers(n, beta)
-        f = self.frame
-        return _resample_solid(xs, ys, np.array([x, y, math.cos(yaw), math.sin(yaw)]),
-                               np.array([f.x0, f.y0, f.cell, f.ny, f.nx], dtype=np.float64), self.solid)
+        return _resample_solid(xs, ys, np.array([x, y, math.cos(yaw), math.sin(yaw)]), self.frame.as_array(),
+                               self.solid)
 
 
 @njit(cache=True, nogil=True)
@@ -160,16 +161,16 @@ def _resample_solid(xs, ys, pose, frame, solid):
 def _compile_kernel() -> None:
     """Compile the scan kernels now (about a second once per process, less from numba's disk cache), not at the
     first scan of a run, where the robot would wait on it. Later calls cost microseconds."""
-    f64, grid = np.zeros(5), np.zeros(1)
+    f64 = np.zeros(5)
     _accumulate_scan(np.zeros((0, 4), dtype=np.float32), np.zeros(4), np.zeros(6, dtype=np.float32), f64, f64,
                      np.zeros(0), np.zeros(1, dtype=np.int32), np.zeros(1, dtype=np.float32), np.zeros(1, dtype=bool),
-                     np.zeros(1, dtype=bool), grid, np.zeros(1, dtype=np.int64))
+                     np.zeros(1, dtype=bool))
     _resample_solid(np.zeros(1), np.zeros(1), np.zeros(4), np.ones(5), np.zeros((1, 1), dtype=bool))
 
 
 @njit(cache=True, nogil=True)
 def _accumulate_scan(points, pose, box, frame, thresholds, steps, bright_low_hits, elevated_intensity, ground_seen,
-                     shadow, sums, counts):
+                     shadow):
     """One scan into the memory, in one pass over the points (the numpy version took 2-3 ms a scan in some 60
     whole-array operations; this one about 1 ms, with bit-identical grids).
 
@@ -177,13 +178,13 @@ def _accumulate_scan(points, pose, box, frame, thresholds, steps, bright_low_hit
     own box [x_min, x_max, y_min, y_max, z_min, z_max] float32 (compared in the points' precision, as the cost
     maps do); frame [x0, y0, cell, ny, nx]; thresholds [ground_z, low_min, low_max, bright, dense] (m, m, m,
     0..255, 0..255); steps (S,) the shadow's distances behind a dense return (m). The grids are the flat (ny * nx)
-    views of TerrainMemory's; sums / counts are scratch of the same size."""
+    views of TerrainMemory's."""
     rx, ry, c, s = pose[0], pose[1], pose[2], pose[3]
     x0, y0, cell, ny, nx = frame[0], frame[1], frame[2], int(frame[3]), int(frame[4])
     ground_z, low_min, low_max, bright, dense = thresholds[0], thresholds[1], thresholds[2], thresholds[3], \
         thresholds[4]
-    sums[:] = 0.0
-    counts[:] = 0
+    sums = np.zeros(ny * nx)                       # this scan's elevated returns per cell
+    counts = np.zeros(ny * nx, dtype=np.int64)
     for k in range(points.shape[0]):
         px, py, pz = points[k, 0], points[k, 1], points[k, 2]
         if not np.isfinite(px + py + pz):          # NaN or inf in any coordinate makes the sum non-finite
