@@ -166,8 +166,8 @@ def _packets(datas: list[bytes]) -> np.ndarray:
         raise PacketError("data block without the 0xFFEE flag")
     for mode in np.unique(packets["return_mode"]):
         if int(mode) not in RETURN_MODES:
-            raise PacketError(f"return mode byte 0x{int(mode):02x} is none of the VLP-16's (0x37 strongest, "
-                              "0x38 last, 0x39 dual)")
+            known = ", ".join(f"0x{code:02x} {name}" for code, name in RETURN_MODES.items())
+            raise PacketError(f"return mode byte 0x{int(mode):02x} is none of the VLP-16's ({known})")
     for product in np.unique(packets["product_id"]):
         if int(product) in OTHER_PRODUCTS:
             raise PacketError(f"product id 0x{int(product):02x} is a {OTHER_PRODUCTS[int(product)]}, not a VLP-16: "
@@ -201,21 +201,7 @@ def _firings(packets: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarr
 def decode_packets(datas) -> np.ndarray:
     """Decode several data packets at once (vectorised); see decode_packet. Returns (M, 4) float32."""
     datas = list(datas)
-    if not datas:
-        return np.zeros((0, 4), np.float32)
-    omega = np.radians(np.tile(LASER_ELEVATION_DEG, 2))
-    offset = np.tile(LASER_VERTICAL_OFFSET_M, 2)
-    points = []
-    for az, raw_distance, reflectivity in _firings(_packets(datas)):
-        gaps = _block_steps(az)
-        azimuth = (az[..., None] + gaps[..., None] * _CHANNEL_FRACTION) % 36000.0     # (P, B, 32) hundredths
-        distance = raw_distance.astype(np.float64) * DISTANCE_UNIT_M
-        alpha = np.radians(azimuth / 100.0)
-        horiz = distance * np.cos(omega)
-        x, y, z = horiz * np.cos(alpha), -horiz * np.sin(alpha), distance * np.sin(omega) + offset
-        valid = distance > 0
-        points.append(np.stack([x[valid], y[valid], z[valid], reflectivity[valid].astype(np.float32)], axis=1))
-    return np.concatenate(points).astype(np.float32)
+    return _points(_firings(_packets(datas))) if datas else np.zeros((0, 4), np.float32)
 
 
 def azimuth_step_deg(datas) -> float | None:
@@ -227,10 +213,38 @@ def azimuth_step_deg(datas) -> float | None:
     block after it, so counting blocks would mislead. Sequences with no return (sky) leave gaps, which the median
     passes over."""
     datas = list(datas)
+    return _step_deg(_firings(_packets(datas))) if datas else None
+
+
+def decode_sweep(datas) -> tuple[np.ndarray, float | None]:
+    """``(decode_packets(datas), azimuth_step_deg(datas))`` from one parse of the packets (the receiver's call,
+    once per sweep)."""
+    datas = list(datas)
     if not datas:
-        return None
+        return np.zeros((0, 4), np.float32), None
+    firings = _firings(_packets(datas))
+    return _points(firings), _step_deg(firings)
+
+
+def _points(firings) -> np.ndarray:
+    omega = np.radians(np.tile(LASER_ELEVATION_DEG, 2))
+    offset = np.tile(LASER_VERTICAL_OFFSET_M, 2)
+    points = []
+    for az, raw_distance, reflectivity in firings:
+        gaps = _block_steps(az)
+        azimuth = (az[..., None] + gaps[..., None] * _CHANNEL_FRACTION) % 36000.0     # (P, B, 32) hundredths
+        distance = raw_distance.astype(np.float64) * DISTANCE_UNIT_M
+        alpha = np.radians(azimuth / 100.0)
+        horiz = distance * np.cos(omega)
+        x, y, z = horiz * np.cos(alpha), -horiz * np.sin(alpha), distance * np.sin(omega) + offset
+        valid = distance > 0
+        points.append(np.stack([x[valid], y[valid], z[valid], reflectivity[valid].astype(np.float32)], axis=1))
+    return np.concatenate(points).astype(np.float32)
+
+
+def _step_deg(firings) -> float | None:
     columns = []
-    for az, distance, _ in _firings(_packets(datas)):
+    for az, distance, _ in firings:
         gaps = _block_steps(az)
         returned = distance > 0                                                      # (P, B, 32)
         first, second = returned[..., :LASERS].any(-1), returned[..., LASERS:].any(-1)

@@ -59,8 +59,7 @@ class Vlp16Receiver:
 
     def _flush(self, when: float) -> None:
         if self._pending:
-            points = vlp16.decode_packets(self._pending)   # one vectorised decode per sweep
-            step = vlp16.azimuth_step_deg(self._pending)
+            points, step = vlp16.decode_sweep(self._pending)   # one vectorised decode per sweep
             with self._lock:
                 self._latest = (points, when, step)
                 self.sweeps += 1
