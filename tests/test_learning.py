@@ -371,3 +371,89 @@ def test_relative_goal_channel_sees_the_goal_direction_not_its_offset():
         assert not torch.allclose(raw.encode(maps, torch.zeros(4, 2)), raw.encode(shifted, torch.zeros(4, 2)))
     # a model file's network dict without the key (older models) means the raw goal map
     assert from_dict(NetworkConfig, {"head_hidden": [256, 128]}, "m.pt", "network").goal_relative is False
+
+
+def _path_net(**overrides):
+    return dataclasses.replace(TINY_NET, action_path=True, **overrides)
+
+
+def test_action_path_points_follow_the_arc_the_velocity_drives():
+    """The critic's action path (network.action_path) is where Spot would be holding (vx, vy, wz) from the map
+    centre: compared with a fine Euler integration, for straight, turning, strafing and a pure rotation."""
+    from spot_vapor.learning.networks import ActionFrame, ActionPath
+
+    net = _path_net(path_horizon_s=2.0, path_points=4, path_half_width_m=0.3)
+    path = ActionPath(40, net, ActionFrame((0.7, 0.5, 0.7), 0.25))
+    physical = np.array([[0.6, 0.0, 0.0], [0.5, 0.0, 0.6], [0.0, 0.4, 0.0], [0.0, 0.0, -0.7], [0.3, -0.2, 5e-4]])
+    x, y = path.points(torch.tensor(physical / [0.7, 0.5, 0.7], dtype=torch.float32)[None])
+    for k, (vx, vy, wz) in enumerate(physical):
+        px = py = heading = 0.0
+        dt = 1e-4
+        for step in range(1, 20001):
+            px += (vx * np.cos(heading) - vy * np.sin(heading)) * dt
+            py += (vx * np.sin(heading) + vy * np.cos(heading)) * dt
+            heading += wz * dt
+            if step % 5000 == 0:
+                i = step // 5000 - 1
+                assert x[0, k, i, 1].item() == pytest.approx(px, abs=1e-3), (k, i)
+                assert y[0, k, i, 1].item() == pytest.approx(py, abs=1e-3), (k, i)
+                # the side points are 0.3 m to the left and right of the heading
+                assert x[0, k, i, 2].item() == pytest.approx(px - 0.3 * np.sin(heading), abs=1e-3)
+                assert y[0, k, i, 0].item() == pytest.approx(py - 0.3 * np.cos(heading), abs=1e-3)
+
+
+def test_action_path_sees_a_trunk_ahead_on_the_straight_path_only_and_mirrors_consistently():
+    from spot_vapor.learning.networks import ActionFrame, ActionPath
+
+    path = ActionPath(40, _path_net(), ActionFrame((0.7, 0.5, 0.7), 0.25))
+    maps = torch.zeros(1, 3, 40, 40)
+    maps[0, :2, 27:29, 19:21] = 1.0                    # a tall, bright 0.5 m cell block centred 2 m straight ahead
+    actions = torch.tensor([[[0.6 / 0.7, 0, 0], [0.6 / 0.7, 0, 1.0], [0.6 / 0.7, 0, -1.0]]])
+    f = path(maps, actions).reshape(1, 3, 3, -1)       # (B, K, channel, points x offsets)
+    assert f[0, 0, :2].max() > 0.9                     # straight on runs into it
+    assert f[0, 1:, :2].max() < 0.1                    # turning at 0.7 rad/s passes it
+    assert f[0, :, 2].abs().max() == 0                 # nothing in the goal channel
+    # Mirror augmentation (maps flipped across the body x axis, vy and wz negated) mirrors the features exactly.
+    rng = torch.Generator().manual_seed(0)
+    maps, actions = torch.rand((2, 3, 40, 40), generator=rng), torch.rand((2, 5, 3), generator=rng) * 2 - 1
+    mirrored = actions * torch.tensor([1.0, -1.0, -1.0])
+    left = path(maps, actions).reshape(2, 5, 3, -1, 3)
+    right = path(maps.flip(-1), mirrored).reshape(2, 5, 3, -1, 3)
+    torch.testing.assert_close(right, left.flip(-1), atol=1e-5, rtol=1e-5)
+
+
+def test_a_critic_with_an_action_path_needs_its_frame_and_the_maps(tmp_path):
+    with pytest.raises(ValueError, match="action frame"):
+        TwinCritic(N, _path_net(), Variant())
+    from spot_vapor.learning.networks import ActionFrame
+
+    critic = TwinCritic(N, _path_net(), Variant(), frame=ActionFrame((1.0, 0.5, 0.8), 0.25))
+    f = critic.encode(torch.zeros(2, 3, N, N), torch.zeros(2, 2))
+    with pytest.raises(ValueError, match="pass the state's maps"):
+        critic.q_all(f, torch.zeros(2, 4, 3))
+    assert critic.q_all(f, torch.zeros(2, 4, 3), torch.zeros(2, 3, N, N)).shape == (2, 2, 4)
+
+
+def test_a_critic_with_an_action_path_trains_exports_and_scores_its_candidates_once_encoded(tmp_path):
+    from spot_vapor.control.scorers.vapor import build
+
+    learning = tiny_learning(network=_path_net())
+    train(ToyDataset(uniform_actions), "toy", tmp_path, "cql-sac", "none", learning, updates=4, progress=False,
+          plot=False)
+    scorer = build("vapor", _config_for_toy(), str(tmp_path / "model.pt"))
+    assert scorer.model.critic.path is not None
+    rng = np.random.default_rng(1)
+    candidates = (rng.uniform(-1, 1, (50, 3)) * ACTION_SCALE).astype(np.float32)
+    obs = _observation()
+    scores = scorer.score(obs, candidates)
+    np.testing.assert_allclose(scores, scorer.score_reencoded(obs, candidates), rtol=1e-4, atol=1e-4)
+    # With the state's encoding held fixed, Q still reads the maps along each path: brightening the cells ahead
+    # changes straight on's Q.
+    critic = scorer.model.critic
+    maps = torch.as_tensor(obs.maps)[None]
+    ahead = maps.clone()
+    ahead[:, :2, N // 2 + 1:, N // 2 - 2:N // 2 + 2] = 100.0
+    straight = torch.tensor([[[0.6, 0.0, 0.0]]]) / torch.as_tensor(ACTION_SCALE)
+    with torch.no_grad():
+        f = critic.encode(maps, torch.as_tensor(obs.stability)[None])
+        assert critic.q(f, straight, 0, ahead).item() != pytest.approx(critic.q(f, straight, 0, maps).item(), abs=1e-6)

@@ -17,7 +17,8 @@ import numpy as np
 import torch
 
 from spot_vapor.config import load_config
-from spot_vapor.learning.dataset import Batch
+from spot_vapor.learning.dataset import Batch, default_action_scale
+from spot_vapor.learning.networks import ActionFrame
 from spot_vapor.learning.trainer import make_algorithm
 
 BATCH_SIZE = 256
@@ -84,20 +85,23 @@ def run(quick: bool = False) -> dict:
     repeats = 3 if quick else 10
     result: dict = {"batch_size": BATCH_SIZE, "threads": THREADS, "map_size": n, "repeats": repeats,
                     "cql_n_actions": learning.cql.cql_n_actions}
-    cql = make_algorithm("cql-sac", "none", n, learning)
+    # The frame a dataset of this configuration would give (a critic with network.action_path needs it).
+    frame = ActionFrame.of(default_action_scale(config), {"cell_size_m": config.perception.cell_size_m})
+    cql = make_algorithm("cql-sac", "none", n, learning, frame=frame)
     result["parameters_cql_sac"] = cql.parameter_count()
     result["cql_updates_per_s"] = updates_per_s(cql, batch, repeats)
-    reencode = make_algorithm("cql-sac", "none", n, learning, reencode_per_action=True)
+    reencode = make_algorithm("cql-sac", "none", n, learning, reencode_per_action=True, frame=frame)
     result["cql_updates_per_s_reencode"] = updates_per_s(reencode, batch, 1 if quick else 2, warmup=0 if quick else 1)
     result["cql_reencode_slowdown"] = result["cql_updates_per_s"] / result["cql_updates_per_s_reencode"]
-    bf16 = make_algorithm("cql-sac", "none", n, learning)
+    bf16 = make_algorithm("cql-sac", "none", n, learning, frame=frame)
     result["cql_bfloat16_updates_per_s"] = updates_per_s(bf16, batch, repeats, bfloat16=True)
     result.update(score_speed(config, 20 if quick else 200))
     torch.set_num_threads(THREADS)
     if not quick:
         for ablation in ("no-attention", "no-proprio"):
-            algo = make_algorithm("cql-sac", ablation, n, learning)
+            algo = make_algorithm("cql-sac", ablation, n, learning, frame=frame)
             result[f"cql_{ablation.replace('-', '_')}_updates_per_s"] = updates_per_s(algo, batch, repeats)
         for name in ("iql", "bc"):
-            result[f"{name}_updates_per_s"] = updates_per_s(make_algorithm(name, "none", n, learning), batch, repeats)
+            result[f"{name}_updates_per_s"] = updates_per_s(make_algorithm(name, "none", n, learning, frame=frame), batch,
+                                                                 repeats)
     return result

@@ -30,9 +30,17 @@ class NetworkConfig:
     # before this option load that way).
     goal_relative: bool = False
     goal_contrast: float = 3.0
+    # Not in the paper: the critic's action branch also reads the (prepared) maps along the path each action would
+    # drive, held for path_horizon_s, at path_points times, on the centre line and path_half_width_m to each side
+    # (learning/networks.py ActionPath). False = the paper's action branch on (vx, vy, wz) alone.
+    action_path: bool = False
+    path_horizon_s: float = 4.0                   # 2.4 m at 0.6 m/s: a trunk 2 m ahead is on the path
+    path_points: int = 8
+    path_half_width_m: float = 0.3
 
     def validate(self):
-        problems = positive(self, "goal_contrast")
+        problems = positive(self, "goal_contrast", "path_horizon_s") + non_negative(self, "path_half_width_m")
+        problems += at_least(self, 1, "path_points")
         for name in ("proprio_hidden", "action_hidden", "head_hidden"):
             sizes = getattr(self, name)
             if not sizes or any(s < 1 for s in sizes):

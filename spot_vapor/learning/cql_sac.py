@@ -21,18 +21,18 @@ import torch
 
 from spot_vapor.learning.algorithm import Algorithm, Scalar, soft_update
 from spot_vapor.learning.config import CQLConfig, NetworkConfig
-from spot_vapor.learning.networks import ACTION_DIM, PolicyHead, TwinCritic, Variant
+from spot_vapor.learning.networks import ACTION_DIM, ActionFrame, PolicyHead, TwinCritic, Variant
 
 
 class CQLSAC(Algorithm):
     name = "cql-sac"
 
     def __init__(self, map_size: int, network: NetworkConfig, variant: Variant, config: CQLConfig, gamma: float,
-                 device="cpu", seed: int = 0, reencode_per_action: bool = False):
+                 device="cpu", seed: int = 0, reencode_per_action: bool = False, frame: ActionFrame | None = None):
         super().__init__(device, seed)
         self.config, self.gamma, self.reencode = config, gamma, reencode_per_action
         self.target_entropy = -float(ACTION_DIM) if config.target_entropy is None else config.target_entropy
-        self.critic = TwinCritic(map_size, network, variant).to(self.device)
+        self.critic = TwinCritic(map_size, network, variant, frame=frame).to(self.device)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
         self.policy = PolicyHead(self.critic.feature_dim, network).to(self.device)
         self.log_alpha = Scalar(0.0).to(self.device)          # SAC temperature
@@ -49,10 +49,11 @@ class CQLSAC(Algorithm):
     def _q(self, critic: TwinCritic, features, maps, prop, actions):
         """Both heads' Q at actions (B, K, 3) -> (2, B, K), from shared features or re-encoding per action."""
         if not self.reencode:
-            return critic.q_all(features, actions)
+            return critic.q_all(features, actions, maps)
         b, k = actions.shape[:2]
-        rep_features = critic.encode(maps.repeat_interleave(k, 0), prop.repeat_interleave(k, 0))
-        return critic.q_all(rep_features, actions.reshape(b * k, 1, ACTION_DIM)).reshape(-1, b, k)
+        rep_maps = maps.repeat_interleave(k, 0)
+        rep_features = critic.encode(rep_maps, prop.repeat_interleave(k, 0))
+        return critic.q_all(rep_features, actions.reshape(b * k, 1, ACTION_DIM), rep_maps).reshape(-1, b, k)
 
     def update(self, batch) -> dict[str, float]:
         cfg = self.config

@@ -24,7 +24,7 @@ import torch
 from spot_vapor.config import from_dict
 from spot_vapor.learning.checkpoint import CheckpointError, atomic_torch_save, read_torch_file
 from spot_vapor.learning.config import ABLATIONS, ALGORITHMS, NetworkConfig
-from spot_vapor.learning.networks import Actor, PolicyHead, TwinCritic, Variant
+from spot_vapor.learning.networks import ActionFrame, Actor, PolicyHead, TwinCritic, Variant
 
 MODEL_FORMAT = "spot-vapor-model/1"
 
@@ -72,8 +72,10 @@ class LoadedModel:
     def encode(self, maps: torch.Tensor, prop: torch.Tensor) -> torch.Tensor:
         return self.critic.encode(maps, prop)
 
-    def q(self, features: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        return self.critic.q(features, actions, 0)
+    def q(self, features: torch.Tensor, actions: torch.Tensor, maps: torch.Tensor | None = None) -> torch.Tensor:
+        """Q_min at actions (B, K, 3); ``maps`` (B, 3, n, n): the encoded state's (a critic with an action path
+        reads them)."""
+        return self.critic.q(features, actions, 0, maps)
 
     def mean_action(self, maps: torch.Tensor, prop: torch.Tensor) -> torch.Tensor:
         """Deterministic policy action tanh(mu) (B, 3) in [-1, 1]."""
@@ -101,7 +103,13 @@ def load_model_file(path: str | Path, device="cpu") -> LoadedModel:
     critic = policy = None
     try:
         if data["critic"] is not None:
-            critic = TwinCritic(map_size, network, variant, n_heads=1)
+            frame = None
+            if network.action_path:
+                if not data.get("perception"):
+                    raise CheckpointError(source, "perception", "missing: a critic with an action path needs the "
+                                                                "maps' cell size")
+                frame = ActionFrame.of(data["action_scale"], data["perception"])
+            critic = TwinCritic(map_size, network, variant, n_heads=1, frame=frame)
             critic.load_state_dict(data["critic"]["state_dict"])
             critic.to(device).eval().requires_grad_(False)
         kind = data["policy"]["kind"] if data["policy"] is not None else None

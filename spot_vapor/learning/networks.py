@@ -21,6 +21,11 @@ number K of actions (the planner's candidates, CQL's sampled actions). The twin 
 actor reads its features (detached), see TwinCritic. The critic head's first layer acting on
 concat(state_features, action_features) is split into a state part and an action part, W [s; a] = W_s s + W_a a,
 which is the same linear map but lets W_s s be computed once per state instead of once per (state, action).
+
+Not in the paper, off unless ``NetworkConfig.action_path``: the critic's action branch also reads the maps along
+the path the action would drive (ActionPath). The paper's action branch sees only (vx, vy, wz), so whether an
+action heads into a trunk has to be learned as an interaction between 900 flattened map features and three
+numbers; the critics trained that way scored every state's actions alike (docs/learning.md).
 """
 
 from __future__ import annotations
@@ -114,6 +119,65 @@ class CBAM(nn.Module):
         return self.spatial(self.channel(x))
 
 
+@dataclass(frozen=True)
+class ActionFrame:
+    """What turns a normalised action into a path on the maps: the velocity of one unit of action and the maps'
+    cell size. Both come from the dataset (its action_scale and perception config)."""
+
+    action_scale: tuple[float, float, float]    # m/s, m/s, rad/s per unit action
+    cell_size_m: float
+
+    @staticmethod
+    def of(action_scale, perception: dict) -> "ActionFrame":
+        """From an action_scale (3,) and a perception config dict (a dataset's or model file's meta)."""
+        return ActionFrame(tuple(float(x) for x in action_scale), float(perception["cell_size_m"]))
+
+
+class ActionPath(nn.Module):
+    """The prepared maps (B, 3, n, n) sampled along the path of each action (B, K, 3) -> (B, K, out_dim).
+
+    The action, in physical units, is held from the robot's pose (the map centre, heading +x) and the maps are
+    read bilinearly at ``path_points`` times up to ``path_horizon_s``, on the centre line and ``path_half_width_m``
+    to either side of it. The features are differentiable in the action (the actor's gradient sees them)."""
+
+    def __init__(self, map_size: int, config: NetworkConfig, frame: ActionFrame):
+        super().__init__()
+        self.map_size, self.cell = map_size, float(frame.cell_size_m)
+        self.register_buffer("scale", torch.tensor(frame.action_scale, dtype=torch.float32), persistent=False)
+        times = config.path_horizon_s * torch.arange(1, config.path_points + 1) / config.path_points
+        self.register_buffer("times", times.float(), persistent=False)
+        w = config.path_half_width_m
+        self.register_buffer("offsets", torch.tensor([-w, 0.0, w]), persistent=False)
+        self.out_dim = MAP_CHANNELS * config.path_points * 3
+
+    def points(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Body-frame x, y (B, K, P, 3) in metres of the path points of each action."""
+        v = actions * self.scale
+        vx, vy, wz = (v[..., i, None] for i in range(3))                    # (B, K, 1)
+        theta = wz * self.times                                             # heading at each time (B, K, P)
+        # Constant body velocity from the origin: x = vx S - vy C, y = vx C + vy S with S = sin(theta) / wz and
+        # C = (1 - cos theta) / wz; their wz -> 0 limits (t, wz t^2 / 2) where turning is negligible.
+        small = wz.abs() < 1e-3
+        safe = torch.where(small, torch.ones_like(wz), wz)
+        s = torch.where(small, self.times.expand_as(theta), torch.sin(theta) / safe)
+        c = torch.where(small, wz * self.times ** 2 / 2, (1 - torch.cos(theta)) / safe)
+        x, y = vx * s - vy * c, vx * c + vy * s
+        # Points to either side of the heading: (x, y) + d (-sin theta, cos theta).
+        d = self.offsets
+        return (x[..., None] - d * torch.sin(theta)[..., None], y[..., None] + d * torch.cos(theta)[..., None])
+
+    def forward(self, maps: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        b, k = actions.shape[:2]
+        x, y = self.points(actions)
+        # Cell (l, m) centres sit at x = (l - n/2 + 1/2) beta (perception/costmaps.py); grid_sample with
+        # align_corners=True puts -1 and +1 on the first and last cell centres. Grid x is the column (y) axis.
+        n = self.map_size
+        to_grid = lambda u: (u / self.cell + n / 2 - 0.5) * (2.0 / (n - 1)) - 1.0
+        grid = torch.stack([to_grid(y), to_grid(x)], dim=-1).reshape(b, k, -1, 2)
+        sampled = F.grid_sample(maps, grid, mode="bilinear", padding_mode="border", align_corners=True)
+        return sampled.permute(0, 2, 1, 3).reshape(b, k, self.out_dim)       # (B, C, K, P*3) -> (B, K, C*P*3)
+
+
 class MapEncoder(nn.Module):
     """The exteroception branch: (B, 3, n, n) maps in [0, 100] -> (B, 900) features for n = 40."""
 
@@ -135,14 +199,18 @@ class MapEncoder(nn.Module):
         # threads 382 -> 187 ms (`spot-vapor bench train`).
         self.to(memory_format=torch.channels_last)
 
-    def forward(self, maps: torch.Tensor) -> torch.Tensor:
+    def prepare(self, maps: torch.Tensor) -> torch.Tensor:
+        """The maps as the network reads them: / 100, and the goal channel relative to the robot's cell."""
         x = maps / MAP_SCALE
         if self.goal_relative:
             # The goal map relative to the robot's cell (n/2, n/2), scaled (NetworkConfig.goal_relative).
             c = x.shape[-1] // 2
             goal = (x[:, 2:3] - x[:, 2:3, c:c + 1, c:c + 1]) * self.goal_contrast
             x = torch.cat([x[:, :2], goal], dim=1)
-        return self.layers(x.contiguous(memory_format=torch.channels_last))
+        return x
+
+    def forward(self, maps: torch.Tensor) -> torch.Tensor:
+        return self.layers(self.prepare(maps).contiguous(memory_format=torch.channels_last))
 
 
 class StateEncoder(nn.Module):
@@ -169,9 +237,9 @@ class StateEncoder(nn.Module):
 class QHead(nn.Module):
     """Q(s, a) from state features (B, F) and actions (B, K, 3) -> (B, K)."""
 
-    def __init__(self, state_dim: int, config: NetworkConfig):
+    def __init__(self, state_dim: int, config: NetworkConfig, path_dim: int = 0):
         super().__init__()
-        self.action_branch, action_dim = linear_stack(ACTION_DIM, config.action_hidden)
+        self.action_branch, action_dim = linear_stack(ACTION_DIM + path_dim, config.action_hidden)
         first, *rest = config.head_hidden
         # First head layer on concat(state, action), split so the state part is computed once per state.
         self.first_state = nn.Linear(state_dim, first)
@@ -180,7 +248,11 @@ class QHead(nn.Module):
         self.rest, width = linear_stack(first, rest)
         self.out = nn.Linear(width, 1)
 
-    def forward(self, state_features: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    def forward(self, state_features: torch.Tensor, actions: torch.Tensor,
+                path: torch.Tensor | None = None) -> torch.Tensor:
+        """path: (B, K, path_dim) ActionPath features, for a head built with path_dim > 0."""
+        if path is not None:
+            actions = torch.cat([actions, path], dim=-1)
         s = self.first_state(state_features)[:, None, :]               # (B, 1, H)
         a = self.first_action(self.action_branch(actions))             # (B, K, H)
         h = F.relu(self.first_norm(s + a))
@@ -193,10 +265,17 @@ class TwinCritic(nn.Module):
     what makes an update affordable on a CPU: one encoder pass with gradients per batch instead of one per
     network, and the planner encodes the state once per tick."""
 
-    def __init__(self, map_size: int, config: NetworkConfig, variant: Variant, n_heads: int = 2):
+    def __init__(self, map_size: int, config: NetworkConfig, variant: Variant, n_heads: int = 2,
+                 frame: ActionFrame | None = None):
         super().__init__()
         self.encoder = StateEncoder(map_size, config, variant)
-        self.heads = nn.ModuleList(QHead(self.encoder.out_dim, config) for _ in range(n_heads))
+        self.path = None
+        if config.action_path:
+            if frame is None:
+                raise ValueError("network.action_path needs the action frame (action_scale, cell size)")
+            self.path = ActionPath(map_size, config, frame)
+        path_dim = self.path.out_dim if self.path is not None else 0
+        self.heads = nn.ModuleList(QHead(self.encoder.out_dim, config, path_dim) for _ in range(n_heads))
 
     @property
     def feature_dim(self) -> int:
@@ -205,15 +284,25 @@ class TwinCritic(nn.Module):
     def encode(self, maps: torch.Tensor, prop: torch.Tensor) -> torch.Tensor:
         return self.encoder(maps, prop)
 
-    def q(self, features: torch.Tensor, actions: torch.Tensor, head: int) -> torch.Tensor:
-        """Q_head: features (B, F), actions (B, K, 3) -> (B, K); actions (B, 3) -> (B,)."""
-        if actions.ndim == 2:
-            return self.heads[head](features, actions[:, None, :])[:, 0]
-        return self.heads[head](features, actions)
+    def q(self, features: torch.Tensor, actions: torch.Tensor, head: int, maps: torch.Tensor | None = None):
+        """Q_head: features (B, F), actions (B, K, 3) -> (B, K); actions (B, 3) -> (B,). ``maps`` (B, 3, n, n),
+        the encoded state's maps, are needed by a critic with an action path."""
+        return self.q_all(features, actions, maps, heads=[head])[0]
 
-    def q_all(self, features: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """Every head stacked: (n_heads, B, K) or (n_heads, B)."""
-        return torch.stack([self.q(features, actions, i) for i in range(len(self.heads))])
+    def q_all(self, features: torch.Tensor, actions: torch.Tensor, maps: torch.Tensor | None = None,
+              heads=None) -> torch.Tensor:
+        """Every head (or those listed) stacked: (n_heads, B, K) or (n_heads, B)."""
+        single = actions.ndim == 2
+        if single:
+            actions = actions[:, None, :]
+        path = None
+        if self.path is not None:
+            if maps is None:
+                raise ValueError("this critic reads the maps along each action's path: pass the state's maps")
+            path = self.path(self.encoder.maps.prepare(maps), actions)
+        heads = range(len(self.heads)) if heads is None else heads
+        q = torch.stack([self.heads[i](features, actions, path) for i in heads])
+        return q[:, :, 0] if single else q
 
 
 class ValueHead(nn.Module):

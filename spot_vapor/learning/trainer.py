@@ -31,7 +31,7 @@ from spot_vapor.learning.algorithm import Algorithm, batch_to
 from spot_vapor.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from spot_vapor.learning.config import ABLATIONS, ALGORITHMS, LearningConfig
 from spot_vapor.learning.model_file import write_model_file
-from spot_vapor.learning.networks import Variant
+from spot_vapor.learning.networks import ActionFrame, Variant
 
 CHECKPOINT_NAME = "checkpoint.pt"
 METRICS_NAME = "metrics.jsonl"
@@ -40,8 +40,9 @@ MODEL_NAME = "model.pt"
 
 
 def make_algorithm(algo: str, ablation: str, map_size: int, learning: LearningConfig, device="cpu",
-                   seed: int = 0, reencode_per_action: bool = False) -> Algorithm:
-    """Build a freshly initialised algorithm; network weights are drawn from torch's global RNG seeded here."""
+                   seed: int = 0, reencode_per_action: bool = False, frame: ActionFrame | None = None) -> Algorithm:
+    """Build a freshly initialised algorithm; network weights are drawn from torch's global RNG seeded here.
+    ``frame``: the dataset's action scale and cell size, needed by a critic with ``network.action_path``."""
     if algo not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {algo!r}; expected one of {list(ALGORITHMS)}")
     variant = Variant.from_ablation(ablation)
@@ -50,11 +51,11 @@ def make_algorithm(algo: str, ablation: str, map_size: int, learning: LearningCo
         from spot_vapor.learning.cql_sac import CQLSAC
 
         return CQLSAC(map_size, learning.network, variant, learning.cql, learning.gamma, device, seed,
-                      reencode_per_action=reencode_per_action)
+                      reencode_per_action=reencode_per_action, frame=frame)
     if algo == "iql":
         from spot_vapor.learning.iql import IQL
 
-        return IQL(map_size, learning.network, variant, learning.iql, learning.gamma, device, seed)
+        return IQL(map_size, learning.network, variant, learning.iql, learning.gamma, device, seed, frame=frame)
     from spot_vapor.learning.bc import BC
 
     return BC(map_size, learning.network, variant, learning.bc, learning.gamma, device, seed)
@@ -141,7 +142,8 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
     out.mkdir(parents=True, exist_ok=True)
     ckpt_path, metrics_path = out / CHECKPOINT_NAME, out / METRICS_NAME
 
-    algorithm = make_algorithm(algo, ablation, dataset.map_size, learning, device, seed)
+    frame = ActionFrame.of(dataset.action_scale, dataset.meta["perception"])
+    algorithm = make_algorithm(algo, ablation, dataset.map_size, learning, device, seed, frame=frame)
     rng = np.random.default_rng(seed)
     resumed_from = 0
     if ckpt_path.exists():

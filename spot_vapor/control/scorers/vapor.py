@@ -62,7 +62,7 @@ class VaporScorer:
         with torch.inference_mode():
             maps, prop = observation_tensors(obs, self.model.device)
             features = self.model.encode(maps, prop)                      # (1, F)
-            q = self.model.q(features, self._normalise(candidates)[None])  # (1, K)
+            q = self.model.q(features, self._normalise(candidates)[None], maps)   # (1, K)
         return q[0].cpu().numpy()
 
     def score_reencoded(self, obs, candidates: np.ndarray) -> np.ndarray:
@@ -72,8 +72,9 @@ class VaporScorer:
             maps, prop = observation_tensors(obs, self.model.device)
             actions = self._normalise(candidates)
             k = len(actions)
-            features = self.model.encode(maps.expand(k, -1, -1, -1), prop.expand(k, -1))   # (K, F)
-            q = self.model.q(features, actions[:, None, :])                                 # (K, 1)
+            rep_maps = maps.expand(k, -1, -1, -1)
+            features = self.model.encode(rep_maps, prop.expand(k, -1))                     # (K, F)
+            q = self.model.q(features, actions[:, None, :], rep_maps)                       # (K, 1)
         return q[:, 0].cpu().numpy()
 
     def info(self) -> dict:
@@ -107,7 +108,7 @@ def bench_scorer(config, reencode: bool = False) -> VaporScorer:
     paper-sized networks (the speed of a tick does not depend on the weights)."""
     from spot_vapor.config import to_dict
     from spot_vapor.learning.model_file import LoadedModel
-    from spot_vapor.learning.networks import PolicyHead, TwinCritic, Variant
+    from spot_vapor.learning.networks import ActionFrame, PolicyHead, TwinCritic, Variant
 
     cls = ReencodingVaporScorer if reencode else VaporScorer
     path = shipped_model_path("vapor")
@@ -115,10 +116,13 @@ def bench_scorer(config, reencode: bool = False) -> VaporScorer:
         return cls(load_model_file(path), "vapor")
     torch.manual_seed(0)
     network = config.learning.network
-    critic = TwinCritic(config.perception.map_size, network, Variant(), n_heads=1).eval().requires_grad_(False)
+    action_scale = np.array([1.0, 0.5, 0.8], np.float32)
+    frame = ActionFrame.of(action_scale, {"cell_size_m": config.perception.cell_size_m})
+    critic = TwinCritic(config.perception.map_size, network, Variant(), n_heads=1, frame=frame)
+    critic = critic.eval().requires_grad_(False)
     model = LoadedModel(path="<untrained>", meta={"algo": "cql-sac", "ablation": "none", "updates": 0,
                                                   "network": to_dict(network)},
-                        algo="cql-sac", ablation="none", action_scale=np.array([1.0, 0.5, 0.8], np.float32),
+                        algo="cql-sac", ablation="none", action_scale=action_scale,
                         critic=critic, policy=PolicyHead(critic.feature_dim, network).eval(),
                         policy_kind="critic-features", device=torch.device("cpu"))
     return cls(model, "vapor")
