@@ -432,6 +432,10 @@ def test_a_critic_with_an_action_path_needs_its_frame_and_the_maps(tmp_path):
     with pytest.raises(ValueError, match="pass the state's maps"):
         critic.q_all(f, torch.zeros(2, 4, 3))
     assert critic.q_all(f, torch.zeros(2, 4, 3), torch.zeros(2, 3, N, N)).shape == (2, 2, 4)
+    # model files written before the option have no such key: they load with the paper's action branch
+    from spot_vapor.config import from_dict
+
+    assert from_dict(NetworkConfig, {"head_hidden": [256, 128]}, "m.pt", "network").action_path is False
 
 
 def test_a_critic_with_an_action_path_trains_exports_and_scores_its_candidates_once_encoded(tmp_path):

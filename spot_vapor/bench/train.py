@@ -102,6 +102,6 @@ def run(quick: bool = False) -> dict:
             algo = make_algorithm("cql-sac", ablation, n, learning, frame=frame)
             result[f"cql_{ablation.replace('-', '_')}_updates_per_s"] = updates_per_s(algo, batch, repeats)
         for name in ("iql", "bc"):
-            result[f"{name}_updates_per_s"] = updates_per_s(make_algorithm(name, "none", n, learning, frame=frame), batch,
-                                                                 repeats)
+            algo = make_algorithm(name, "none", n, learning, frame=frame)
+            result[f"{name}_updates_per_s"] = updates_per_s(algo, batch, repeats)
     return result

@@ -47,7 +47,7 @@ class IQL(Algorithm):
         with torch.no_grad():
             target_features = self.target_critic.encode(batch.maps, batch.prop)
             next_features = self.critic.encode(batch.next_maps, batch.next_prop)
-            target_q = self.target_critic.q_all(target_features, batch.action, batch.maps).min(dim=0).values     # (B,)
+            target_q = self.target_critic.q_all(target_features, batch.action, batch.maps).min(dim=0).values  # (B,)
         head_features = features.detach()
 
         # value: asymmetric L2 with expectile tau, |tau - 1(u < 0)| u^2, u = Q'(s, a) - V(s)
@@ -59,7 +59,7 @@ class IQL(Algorithm):
         # critic: TD towards r + gamma (1 - done) V(s')
         with torch.no_grad():
             td_target = batch.reward + self.gamma * (1.0 - batch.done) * self.value(next_features)
-        q = self.critic.q_all(features, batch.action, batch.maps)                                              # (2, B)
+        q = self.critic.q_all(features, batch.action, batch.maps)                                  # (2, B)
         head_losses = ((q - td_target) ** 2).mean(dim=1)
         critic_loss = head_losses.sum()
 
