@@ -108,6 +108,7 @@ learning:
     head_hidden: [256, 128]      # after concatenating the branches
     goal_relative: true          # goal channel minus its value at the robot, x goal_contrast (inside the net)
     goal_contrast: 3.0
+    action_path: false           # critic reads the maps along each action's path (not in the paper; docs/learning.md)
   cql:                           # CQL-SAC (CORL cql.py)
     cql_alpha: 1.0               # conservative weight (docs/learning.md: why not 5..10 here; or cql_lagrange: true)
     cql_n_actions: 10            # random / policy / next-policy actions per state

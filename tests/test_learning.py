@@ -446,6 +446,12 @@ def test_a_critic_with_an_action_path_trains_exports_and_scores_its_candidates_o
           plot=False)
     scorer = build("vapor", _config_for_toy(), str(tmp_path / "model.pt"))
     assert scorer.model.critic.path is not None
+    # Without the perception record the path has no cell size: a clear error naming the file and key.
+    data = torch.load(tmp_path / "model.pt", weights_only=True)
+    data["perception"] = None
+    torch.save(data, tmp_path / "no-perception.pt")
+    with pytest.raises(CheckpointError, match="no-perception.pt.*perception"):
+        load_model_file(tmp_path / "no-perception.pt")
     rng = np.random.default_rng(1)
     candidates = (rng.uniform(-1, 1, (50, 3)) * ACTION_SCALE).astype(np.float32)
     obs = _observation()
