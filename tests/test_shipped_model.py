@@ -65,7 +65,7 @@ def test_every_table_one_method_has_a_shipped_model_that_scores(name):
     "(the critic then sees the trunk but lowers Q for every action alike). Two critics that passed it scored all "
     "forward motion down and dithered in the loop (the control test below); a third, at 6,000 updates, passes "
     "both but drives 70/30/10/60 % in the loop; critics that read the maps along each action's path lower the "
-    "margin by 1.3-2.5 Q but pass for one seed of two, and that one stalls at scenario 4's tall grass "
+    "margin by 1.3-2.5 Q but pass for one seed of three, and that one stalls at scenario 4's tall grass "
     "(docs/results/vapor-mix, vapor-opnm, vapor-i1m, vapor-path)."))
 def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it():
     config = load_config()
