@@ -112,6 +112,8 @@ def test_section_validate_messages_reach_the_config_error(tmp_path):
         ("perception:\n  memory:\n    dense_intensity: 0\n",
          r"perception\.memory\.dense_intensity: must be within \(0, 1\]$"),
         ("real:\n  max_vy: 0\n", r"real\.max_vy: must be > 0$"),
+        ("learning:\n  network:\n    path_points: 0\n", r"learning\.network\.path_points: must be >= 1$"),
+        ("learning:\n  network:\n    path_horizon_s: 0\n", r"learning\.network\.path_horizon_s: must be > 0$"),
     ]:
         bad.write_text(text)
         with pytest.raises(ConfigError, match=message):
