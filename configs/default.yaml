@@ -20,6 +20,7 @@ perception:                     # docs/perception.md
   goal_weight: 100.0            # alpha_g (eq. 6): 100 at d_tot from the goal
   intensity_full_scale: 150000.0  # eq. 4 sum(i)/beta^2 that reads 100 (16 x 900 rays)
   intensity_reference_azimuth_step_deg: 0.4  # the step that scale is for; scans report theirs (docs/perception.md)
+  intensity_map: sum            # sum = eq. 4; mean = mean return intensity per cell (not in the paper)
   height_full_scale_m: 2.0      # eq. 5 height (m above ground) that reads 100
   ground_z_m: -0.50             # body-frame z of the ground (minus standing height)
   stability_window: 20          # S_p window, ticks

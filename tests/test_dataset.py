@@ -27,9 +27,10 @@ def _pose(i):
     return s, 1.5 * math.sin(s / 5.0), math.atan(0.3 * math.cos(s / 5.0))
 
 
-def _write_log(path, ticks=600, contact=(), source="sim", commands=True, footer=True):
+def _write_log(path, ticks=600, contact=(), source="sim", commands=True, footer=True, perception=None):
     rng = np.random.default_rng(len(str(path)))
-    w = RawLogWriter(path, source=source, config={}, perception=PERCEPTION, world="synthetic",
+    w = RawLogWriter(path, source=source, config={}, perception=PERCEPTION if perception is None else perception,
+                     world="synthetic",
                      solid_contact_reported=(source == "sim"))
     for i in range(ticks):
         x, y, yaw = _pose(i)
@@ -215,6 +216,20 @@ def test_truncated_and_corrupt_logs_are_skipped_counted_or_named(tmp_path, confi
     with pytest.raises(DatasetError, match="run-0001.vlog"):
         build_dataset(sorted(logs.glob("*.vlog")), tmp_path / "ds2.npz", strict, 0)
     assert not (tmp_path / "ds2.npz").exists()       # never a half-dataset
+
+
+def test_logs_whose_intensity_maps_mean_something_else_are_not_mixed(tmp_path, config):
+    """A log made with `intensity_map: mean` is skipped, named, in a dataset of eq.-4 logs; a log written before the
+    key existed counts as eq. 4's sum."""
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    _write_log(logs / "run-0000.vlog")
+    _write_log(logs / "run-0001.vlog", perception={k: v for k, v in PERCEPTION.items() if k != "intensity_map"})
+    _write_log(logs / "run-0002.vlog", perception={**PERCEPTION, "intensity_map": "mean"})
+    with pytest.warns(DatasetBuildWarning, match="run-0002.vlog.*'mean'.*intensity_map"):
+        summary = build_dataset(sorted(logs.glob("*.vlog")), tmp_path / "ds.npz", config, 0)
+    assert summary["logs_used"] == 2 and [s["path"].rsplit("/", 1)[-1] for s in summary["skipped"]] == ["run-0002.vlog"]
+    assert OfflineDataset.load(tmp_path / "ds.npz").meta["perception"]["intensity_map"] == "sum"
 
 
 def test_sampler_batch_shapes_ranges_and_goal_maps(tmp_path, config):

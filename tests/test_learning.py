@@ -275,6 +275,25 @@ def test_vapor_scorer_refuses_a_model_of_another_ablation_or_without_critic(tmp_
         build("vapor", _config_for_toy(), str(_trained_model(tmp_path / "b", algo="bc")))
 
 
+def test_learned_scorers_refuse_a_model_trained_on_intensity_maps_made_another_way():
+    from spot_vapor.config import Config
+    from spot_vapor.control.scorers.vapor import check_perception
+    from spot_vapor.perception.config import PerceptionConfig
+
+    def model(**perception):
+        return SimpleNamespace(path="m.pt", meta={"perception": {"map_size": 40, "cell_size_m": 0.25, **perception}})
+
+    eq4, mean = Config(), Config(perception=PerceptionConfig(intensity_map="mean"))
+    check_perception(model(), eq4)                                  # older files: eq. 4's sum
+    check_perception(model(intensity_map="mean"), mean)
+    with pytest.raises(ConfigError, match="m.pt.*perception.intensity_map.*trained with sum.*has mean"):
+        check_perception(model(), mean)
+    with pytest.raises(ConfigError, match="perception.intensity_map"):
+        check_perception(model(intensity_map="mean"), eq4)
+    with pytest.raises(ConfigError, match="perception.intensity_full_scale.*1000000"):
+        check_perception(model(intensity_full_scale=1e6), eq4)
+
+
 def test_policy_scorer_drives_the_actor_mean_within_the_limits(tmp_path):
     from spot_vapor.control.scorers.policy import build
 

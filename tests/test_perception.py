@@ -76,6 +76,22 @@ def test_intensity_sums_points_in_a_cell_and_clips_at_100():
     assert mean_intensity_map(two, N, BETA)[N // 2 + 8, N // 2] == pytest.approx(60.0)
 
 
+def test_mean_intensity_map_keeps_a_trunk_apart_from_a_bush_that_eq4_clips_alike():
+    """`intensity_map: mean`: C_i is each cell's mean return intensity on [0, 100], so a bright trunk and a dimmer
+    bush stay apart where eq. 4's sums of many close-range returns both clip to 100."""
+    trunk = np.tile(pts([2.1, 0.1, 0.3, 230.0]), (1000, 1))
+    bush = np.tile(pts([2.1, 1.1, 0.3, 140.0]), (1000, 1))
+    scan = np.vstack([trunk, bush])
+    rows, trunk_col, bush_col = N // 2 + 8, N // 2, N // 2 + 4
+    summed = compute_cost_maps(scan, CFG).intensity
+    assert summed[rows, trunk_col] == summed[rows, bush_col] == pytest.approx(100.0)
+    mean = compute_cost_maps(scan, PerceptionConfig(intensity_map="mean"))
+    assert mean.intensity[rows, trunk_col] == pytest.approx(230 * 100 / 255, rel=1e-5)
+    assert mean.intensity[rows, bush_col] == pytest.approx(140 * 100 / 255, rel=1e-5)
+    assert mean.intensity[rows + 4, trunk_col] == 0.0            # no return: 0, not NaN
+    np.testing.assert_array_equal(mean.height, compute_cost_maps(scan, CFG).height)
+
+
 def test_height_is_the_max_per_cell_and_never_wraps():
     scan = pts([1.0, 1.0, 0.1, 10.0], [1.1, 1.1, 0.9, 10.0], [1.2, 1.2, 0.4, 10.0])
     h = height_map(scan, N, BETA, ground_z=-0.5, full_scale_m=2.0)
@@ -173,6 +189,8 @@ def test_perception_config_rejects_bad_values_with_the_key():
         from_dict(PerceptionConfig, {"robot_box": {"x_min": 1.0, "x_max": 0.5}}, "x.yaml", "perception")
     with pytest.raises(ConfigError, match="stability_window"):
         from_dict(PerceptionConfig, {"stability_window": 2}, "x.yaml", "perception")
+    with pytest.raises(ConfigError, match="perception.intensity_map.*sum, mean"):
+        from_dict(PerceptionConfig, {"intensity_map": "median"}, "x.yaml", "perception")
 
 
 # ---------------------------------------------------------------- stability

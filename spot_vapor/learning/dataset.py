@@ -270,7 +270,13 @@ def save_dataset(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[str
 # ---------------------------------------------------------------------------------------------------------------
 
 # Perception parameters that change what a logged map means: every log of one dataset must agree on them.
-_MAP_KEYS = ("map_size", "cell_size_m", "intensity_full_scale", "height_full_scale_m", "ground_z_m")
+_MAP_KEYS = ("map_size", "cell_size_m", "intensity_map", "intensity_full_scale", "height_full_scale_m", "ground_z_m")
+# Logs written before a key existed made their maps the way its default does.
+_MAP_KEY_DEFAULTS = {"intensity_map": "sum"}
+
+
+def _map_params(perception: dict) -> list:
+    return [perception.get(k) for k in _MAP_KEYS]
 # A gap of more than this between ticks (s) splits a log into segments; no episode spans a gap.
 MAX_TICK_GAP_S = 0.5
 
@@ -463,12 +469,12 @@ def build_dataset(log_paths: list[Path], out_path: str | Path, config, seed: int
         if not log.complete:
             skip(path, "no footer (the run did not finish; rerun collect to redo it)")
             continue
-        perception = log.header.get("perception", {})
+        perception = {**_MAP_KEY_DEFAULTS, **log.header.get("perception", {})}
         if perception_meta is None:
-            perception_meta = dict(perception)
-        elif any(perception.get(k) != perception_meta.get(k) for k in _MAP_KEYS):
-            skip(path, f"map parameters {[perception.get(k) for k in _MAP_KEYS]} differ from the first log's "
-                       f"{[perception_meta.get(k) for k in _MAP_KEYS]}")
+            perception_meta = perception
+        elif _map_params(perception) != _map_params(perception_meta):
+            skip(path, f"map parameters {_map_params(perception)} ({', '.join(_MAP_KEYS)}) differ from the first "
+                       f"log's {_map_params(perception_meta)}")
             continue
         if len(log) < 2:
             skip(path, f"only {len(log)} ticks")

@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 
 from spot_vapor.validation import at_least, non_negative, positive, within
 
+INTENSITY_MAPS = ("sum", "mean")     # PerceptionConfig.intensity_map
+
 
 @dataclass
 class RobotBoxConfig:
@@ -68,6 +70,10 @@ class PerceptionConfig:
     # the simulator's and the VLP-16 stream's do) has its sums scaled by step / intensity_reference_azimuth_step_deg
     # first, so a VLP-16 at 10 Hz (16 x 1800, 0.2 degrees) makes the same maps as the simulator's 16 x 900.
     intensity_full_scale: float = 150000.0
+    # What C_i holds per cell: "sum" is eq. 4 (above). "mean" (not in the paper) is the mean return intensity of the
+    # cell's points on [0, 100] (x 100 / 255, 0 where no return): the reflectance alone, which eq. 4's sum mixes
+    # with the point density (a trunk and a bush both clip to 100 near the robot). docs/perception.md.
+    intensity_map: str = "sum"
     intensity_reference_azimuth_step_deg: float = 0.4   # the sweeps intensity_full_scale was calibrated on
     # Eq. 5: heights (m above the ground under the robot) are clipped to [0, height_full_scale_m] -> [0, 100].
     height_full_scale_m: float = 2.0
@@ -88,6 +94,8 @@ class PerceptionConfig:
             problems.append(("map_size", "must be an even integer >= 2"))
         problems += positive(self, "cell_size_m", "goal_weight", "intensity_full_scale", "height_full_scale_m",
                              "intensity_reference_azimuth_step_deg")
+        if self.intensity_map not in INTENSITY_MAPS:
+            problems.append(("intensity_map", f"must be one of {', '.join(INTENSITY_MAPS)}"))
         if self.stability_min_samples < 2:
             problems.append(("stability_min_samples", "must be >= 2 (a variance needs two samples)"))
         if self.stability_window < self.stability_min_samples:

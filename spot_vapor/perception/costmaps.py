@@ -41,7 +41,8 @@ class CostMaps:
     """The exteroceptive maps of one scan.
 
     Attributes:
-        intensity: (n, n) float32 in [0, 100], eq. 4 scaled by ``intensity_full_scale``.
+        intensity: (n, n) float32 in [0, 100], eq. 4 scaled by ``intensity_full_scale`` (``intensity_map: mean``:
+            the mean return intensity x 100 / 255, 0 where no return).
         height: (n, n) float32 in [0, 100], eq. 5 scaled by ``height_full_scale_m``; 0 where no return.
         mean_intensity: (n, n) float32, mean return intensity per cell on 0..255; NaN where no return with intensity.
         intensity_valid: False when any used point had NaN intensity (the intensity maps undercount).
@@ -183,10 +184,15 @@ def compute_cost_maps(points: np.ndarray, config: PerceptionConfig, azimuth_step
     full_scale = config.intensity_full_scale
     if azimuth_step_deg is not None:      # the reference step itself gives a factor of exactly 1.0
         full_scale *= config.intensity_reference_azimuth_step_deg / azimuth_step_deg
+    mean = _mean_intensity(sums, counts, n)
+    if config.intensity_map == "mean":     # the reflectance alone (PerceptionConfig.intensity_map)
+        intensity = np.nan_to_num(mean, nan=0.0) * np.float32(MAP_MAX / INTENSITY_MAX)
+    else:
+        intensity = _scale_intensity(sums, n, beta, full_scale)
     return CostMaps(
-        intensity=_scale_intensity(sums, n, beta, full_scale),
+        intensity=intensity,
         height=_height(top, n, config.height_full_scale_m),
-        mean_intensity=_mean_intensity(sums, counts, n),
+        mean_intensity=mean,
         intensity_valid=all_finite,
         points_used=used,
     )

@@ -29,12 +29,16 @@ def shipped_model_path(name: str) -> Path:
 
 def check_perception(model: LoadedModel, config) -> None:
     """The model must have been trained on maps made the way this configuration makes them."""
-    trained = model.meta.get("perception") or {}
+    trained = {"intensity_map": "sum", **(model.meta.get("perception") or {})}   # older files: eq. 4's sum
     live = config.perception
-    for key in ("map_size", "cell_size_m", "goal_weight"):
-        if key in trained and hasattr(live, key) and not np.isclose(float(trained[key]), float(getattr(live, key))):
-            raise ConfigError(model.path, f"perception.{key}", f"model was trained with {trained[key]}, the "
-                                                               f"configuration has {getattr(live, key)}")
+    for key in ("map_size", "cell_size_m", "goal_weight", "intensity_map", "intensity_full_scale"):
+        if key not in trained or not hasattr(live, key):
+            continue
+        value, wanted = getattr(live, key), trained[key]
+        same = value == wanted if isinstance(wanted, str) else np.isclose(float(wanted), float(value))
+        if not same:
+            raise ConfigError(model.path, f"perception.{key}", f"model was trained with {wanted}, the "
+                                                               f"configuration has {value}")
 
 
 def observation_tensors(obs, device) -> tuple[torch.Tensor, torch.Tensor]:
