@@ -12,16 +12,30 @@ from spot_vapor.control.scorers.vapor import SHIPPED_MODELS
 
 INTO_TREE = np.array([[0.6, 0.0, 0.0]], dtype=np.float32)     # straight on at 0.6 m/s
 PAST_IT = np.array([[0.6, 0.0, 0.6], [0.6, 0.0, -0.6], [0.5, 0.4, 0.0], [0.5, -0.4, 0.0]], dtype=np.float32)
+# With the trunk's centre 0.8 m ahead, straight on touches it within one 0.5 s step and these do not within 1 s
+# (test_close_up_straight_on_touches_the_trunk_within_one_step_and_the_ways_past_do_not).
+PAST_IT_CLOSE = np.array([[0.3, 0.5, 0.0], [0.3, -0.5, 0.0]], dtype=np.float32)
+TREE_CASES = {2.0: PAST_IT, 0.8: PAST_IT_CLOSE}     # trunk centre ahead (m) -> the ways past it
 
 
-def _tree_ahead_observation(config, world_name="test-tree-ahead"):
-    """A real observation in the simulator: Spot standing, a tree 2 m straight ahead, the goal 6 m ahead past it
+def _tree_world(trunk_m=2.0):
+    """test-tree-ahead (a 0.25 m trunk at x = 2 m) with Spot's start moved so the trunk's centre is trunk_m ahead."""
+    import dataclasses
+
+    from spot_vapor.sim.world import load_world
+
+    world = load_world("test-tree-ahead")
+    return dataclasses.replace(world, start=dataclasses.replace(world.start, x=2.0 - trunk_m))
+
+
+def _tree_ahead_observation(config, world_name="test-tree-ahead", trunk_m=2.0):
+    """A real observation in the simulator: Spot standing, a tree trunk_m straight ahead, the goal 6 m ahead
     (``world_name="test-bare"``: the same without the tree)."""
     from spot_vapor.driver.sim_backend import SimBackend
     from spot_vapor.perception.observation import Perception
     from spot_vapor.sim.world import load_world
 
-    world = load_world(world_name)
+    world = _tree_world(trunk_m) if world_name == "test-tree-ahead" else load_world(world_name)
     perception = Perception(config.perception)
     with SimBackend(world, config.sim, seed=0) as backend:
         backend.stand()
@@ -54,28 +68,54 @@ def test_every_table_one_method_has_a_shipped_model_that_scores(name):
     assert scores.shape == (3,) and np.all(np.isfinite(scores))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known defect of the shipped critic: it scores driving straight at a tree 2 m ahead above turning past it, "
-    "and does so with the trunk 0.2 m ahead too. At 2 m the maps barely tell a trunk from a tall bush (intensity "
-    "clips both to 100; the LiDAR's top ring sees 1.17 m high there, so height reads ~60 for both), and the critic "
-    "scores a tree, a bush or bare ground 2-5 m ahead within 1.2 Q (a big bush lowest), even where height "
-    "differs. In the loop the planner's admissible-velocity cut keeps Spot off the trunk (next test). Tried "
-    "without a fix, none shipped: longer training, mixed data, no CQL importance weights, near-miss data, "
-    "oversampled terminals, an intensity scale that keeps trunks apart "
-    "(the critic then sees the trunk but lowers Q for every action alike). Two critics that passed it scored all "
-    "forward motion down and dithered in the loop (the control test below); a third, at 6,000 updates, passes "
-    "both but drives 70/30/10/60 % in the loop; critics that read the maps along each action's path lower the "
-    "margin by 1.3-2.5 Q but pass for one seed of three, and that one stalls at scenario 4's tall grass "
-    "(docs/results/vapor-mix, vapor-opnm, vapor-i1m, vapor-path)."))
-def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it():
+def _first_contact_s(command, trunk_m, seconds=1.0):
+    """Seconds until Spot, standing with the trunk trunk_m ahead and then holding ``command``, touches it (None)."""
+    from spot_vapor.driver.sim_backend import SimBackend
+
     config = load_config()
-    obs = _tree_ahead_observation(config)
-    # The tree shows in the maps right ahead: tall and bright cells on the x axis about 2 m out.
+    with SimBackend(_tree_world(trunk_m), config.sim, seed=0) as backend:
+        backend.stand()
+        backend.sleep(1.0)
+        for tick in range(1, int(round(seconds * 10)) + 1):
+            backend.send_velocity(*command, duration_s=0.5)
+            backend.sleep(0.1)
+            if backend.read_state().solid_contact == "tree":
+                return tick / 10
+    return None
+
+
+def test_close_up_straight_on_touches_the_trunk_within_one_step_and_the_ways_past_do_not():
+    """The 0.8 m tree case asks what a Q-function must answer: straight on ends the 0.5 s transition (the
+    dataset's, docs/data.md) in a collision, the ways past it do not touch the trunk for a second. At 2 m no
+    candidate touches it within a step, so there the ranking rests on what the critic expects to follow."""
+    assert _first_contact_s(INTO_TREE[0], 0.8) <= 0.5
+    for command in PAST_IT_CLOSE:
+        assert _first_contact_s(command, 0.8) is None, command
+    assert _first_contact_s(INTO_TREE[0], 2.0) is None
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known defect of the shipped critic: it scores driving straight at a tree above every way past it, with the "
+    "trunk 2 m ahead and with it 0.8 m ahead, where straight on collides within the step (by 6-9 Q for every "
+    "critic trained here, against a collision penalty of 150). The operator's data holds about 50 contacts and "
+    "hardly a state with a trunk that close ahead. In the loop the planner's admissible-velocity cut keeps Spot "
+    "off the trunk (test_shipped_vapor_planner_does_not_drive_into_the_tree_ahead). Tried without a fix, none "
+    "shipped: longer training, mixed data, no CQL importance weights, near-miss data, oversampled terminals, an "
+    "intensity scale that keeps trunks apart (the critic then sees the trunk but lowers Q for every action alike), "
+    "maps of mean intensity that tell a trunk from a bush at any range, critics that read the maps along each "
+    "action's path (they lower the 2 m margin by 1.3-2.5 Q and pass there for one seed of three). Critics that "
+    "passed at 2 m scored all forward motion down and dithered in the loop, or drove far worse "
+    "(docs/results/vapor-mix, vapor-opnm, vapor-i1m, vapor-path, vapor-imean)."))
+@pytest.mark.parametrize("trunk_m", sorted(TREE_CASES, reverse=True))
+def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it(trunk_m):
+    config = load_config()
+    obs = _tree_ahead_observation(config, trunk_m=trunk_m)
+    # The tree shows in the maps right ahead: tall and bright cells on the x axis.
     n, beta = config.perception.map_size, config.perception.cell_size_m
-    row = n // 2 + int(2.0 / beta)
-    assert obs.maps[1, row - 2:row + 3, n // 2 - 2:n // 2 + 2].max() > 50
+    row = n // 2 + int(trunk_m / beta)
+    assert obs.maps[1, row - 2:row + 3, n // 2 - 2:n // 2 + 2].max() > 40
     scorer = make_scorer("vapor", config)
-    q = scorer.score(obs, np.concatenate([INTO_TREE, PAST_IT]))
+    q = scorer.score(obs, np.concatenate([INTO_TREE, TREE_CASES[trunk_m]]))
     assert np.all(np.isfinite(q))
     assert q[0] < q[1:].max(), f"Q into the tree {q[0]:.3f} is not below every way past it {q[1:]}"
 
