@@ -20,7 +20,7 @@ perception:                     # docs/perception.md
   goal_weight: 100.0            # alpha_g (eq. 6): 100 at d_tot from the goal
   intensity_full_scale: 150000.0  # eq. 4 sum(i)/beta^2 that reads 100 (16 x 900 rays)
   intensity_reference_azimuth_step_deg: 0.4  # the step that scale is for; scans report theirs (docs/perception.md)
-  intensity_map: sum            # sum = eq. 4; mean = mean return intensity per cell (not in the paper)
+  intensity_map: mean           # mean return intensity per cell (not in the paper; sum = eq. 4); docs/perception.md
   height_full_scale_m: 2.0      # eq. 5 height (m above ground) that reads 100
   ground_z_m: -0.50             # body-frame z of the ground (minus standing height)
   stability_window: 20          # S_p window, ticks
@@ -109,7 +109,7 @@ learning:
     head_hidden: [256, 128]      # after concatenating the branches
     goal_relative: true          # goal channel minus its value at the robot, x goal_contrast (inside the net)
     goal_contrast: 3.0
-    action_path: false           # critic reads the maps along each action's path (not in the paper; docs/learning.md)
+    action_path: true            # critic reads the maps along each action's path (not in the paper; docs/learning.md)
   cql:                           # CQL-SAC (CORL cql.py)
     cql_alpha: 1.0               # conservative weight (docs/learning.md: why not 5..10 here; or cql_lagrange: true)
     cql_n_actions: 10            # random / policy / next-policy actions per state

@@ -221,9 +221,10 @@ def test_truncated_and_corrupt_logs_are_skipped_counted_or_named(tmp_path, confi
 def test_logs_whose_intensity_maps_mean_something_else_are_not_mixed(tmp_path, config):
     """A log made with `intensity_map: mean` is skipped, named, in a dataset of eq.-4 logs; a log written before the
     key existed counts as eq. 4's sum."""
+    config.perception.intensity_map = "sum"          # as the logs kept: no warning that they differ
     logs = tmp_path / "logs"
     logs.mkdir()
-    _write_log(logs / "run-0000.vlog")
+    _write_log(logs / "run-0000.vlog", perception={**PERCEPTION, "intensity_map": "sum"})
     _write_log(logs / "run-0001.vlog", perception={k: v for k, v in PERCEPTION.items() if k != "intensity_map"})
     _write_log(logs / "run-0002.vlog", perception={**PERCEPTION, "intensity_map": "mean"})
     with pytest.warns(DatasetBuildWarning, match="run-0002.vlog.*'mean'.*intensity_map"):

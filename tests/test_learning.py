@@ -376,7 +376,7 @@ def test_relative_goal_channel_sees_the_goal_direction_not_its_offset():
     before the option) does not."""
     from spot_vapor.config import from_dict, load_config
 
-    net = load_config().learning.network
+    net = dataclasses.replace(load_config().learning.network, action_path=False)   # the encoder alone
     assert net.goal_relative
     torch.manual_seed(0)
     critic = TwinCritic(N, net, Variant())

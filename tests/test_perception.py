@@ -398,7 +398,8 @@ def test_a_sweep_with_twice_the_azimuths_makes_the_same_intensity_map():
     scaled, raw = {}, {}
     for count in (900, 1800):
         # a full scale no cell reaches, so that clipping at 100 does not hide the sums' ratio
-        config = load_config(overrides={"sim.lidar.azimuth_count": count, "perception.intensity_full_scale": 1e8})
+        config = load_config(overrides={"sim.lidar.azimuth_count": count, "perception.intensity_full_scale": 1e8,
+                                        "perception.intensity_map": "sum"})
         with SimBackend(load_world("test-bush"), config.sim, seed=0) as backend:
             backend.stand()
             backend.sleep(0.5)

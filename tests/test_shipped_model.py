@@ -94,19 +94,16 @@ def test_close_up_straight_on_touches_the_trunk_within_one_step_and_the_ways_pas
     assert _first_contact_s(INTO_TREE[0], 2.0) is None
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known defect of the shipped critic: it scores driving straight at a tree above every way past it, with the "
-    "trunk 2 m ahead and with it 0.8 m ahead, where straight on collides within the step (by 6-9 Q for every "
-    "critic trained here, against a collision penalty of 150). The operator's data holds about 50 contacts and "
-    "hardly a state with a trunk that close ahead. In the loop the planner's admissible-velocity cut keeps Spot "
-    "off the trunk (test_shipped_vapor_planner_does_not_drive_into_the_tree_ahead). Tried without a fix, none "
-    "shipped: longer training, mixed data, no CQL importance weights, near-miss data, oversampled terminals, an "
-    "intensity scale that keeps trunks apart (the critic then sees the trunk but lowers Q for every action alike), "
-    "maps of mean intensity that tell a trunk from a bush at any range, critics that read the maps along each "
-    "action's path (they lower the 2 m margin by 1.3-2.5 Q and pass there for one seed of three). Critics that "
-    "passed at 2 m scored all forward motion down and dithered in the loop, or drove far worse "
-    "(docs/results/vapor-mix, vapor-opnm, vapor-i1m, vapor-path, vapor-imean)."))
-@pytest.mark.parametrize("trunk_m", sorted(TREE_CASES, reverse=True))
+CLOSE_UP_DEFECT = pytest.mark.xfail(strict=True, reason=(
+    "known defect of the shipped critic: with the trunk 0.8 m ahead, where straight on collides within the step, "
+    "it scores straight on 2.4 Q above strafing past (below standing still, though), against a collision penalty "
+    "of 150: Q at the data's crash actions is far from fitted after 2,000 updates. Every critic trained before it "
+    "scored straight on there 6-10 Q above the ways past, whatever its data or inputs (docs/results/vapor-imean). "
+    "In the loop the planner's admissible-velocity cut keeps Spot off trunks "
+    "(test_shipped_vapor_planner_does_not_drive_into_the_tree_ahead)."))
+
+
+@pytest.mark.parametrize("trunk_m", [2.0, pytest.param(0.8, marks=CLOSE_UP_DEFECT)])
 def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it(trunk_m):
     config = load_config()
     obs = _tree_ahead_observation(config, trunk_m=trunk_m)
