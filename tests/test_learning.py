@@ -292,6 +292,7 @@ def test_learned_scorers_refuse_a_model_trained_on_intensity_maps_made_another_w
         check_perception(model(intensity_map="mean"), eq4)
     with pytest.raises(ConfigError, match="perception.intensity_full_scale.*1000000"):
         check_perception(model(intensity_full_scale=1e6), eq4)
+    check_perception(model(intensity_map="mean", intensity_full_scale=1e6), mean)   # the scale of sums only
 
 
 def test_policy_scorer_drives_the_actor_mean_within_the_limits(tmp_path):

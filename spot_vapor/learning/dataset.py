@@ -273,12 +273,12 @@ def save_dataset(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[str
 _MAP_KEYS = ("map_size", "cell_size_m", "intensity_map", "intensity_full_scale", "height_full_scale_m", "ground_z_m")
 # Logs written before a key existed made their maps the way its default does.
 _MAP_KEY_DEFAULTS = {"intensity_map": "sum"}
+# A gap of more than this between ticks (s) splits a log into segments; no episode spans a gap.
+MAX_TICK_GAP_S = 0.5
 
 
 def _map_params(perception: dict) -> list:
     return [perception.get(k) for k in _MAP_KEYS]
-# A gap of more than this between ticks (s) splits a log into segments; no episode spans a gap.
-MAX_TICK_GAP_S = 0.5
 
 
 class DatasetBuildWarning(UserWarning):

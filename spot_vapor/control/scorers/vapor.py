@@ -31,7 +31,10 @@ def check_perception(model: LoadedModel, config) -> None:
     """The model must have been trained on maps made the way this configuration makes them."""
     trained = {"intensity_map": "sum", **(model.meta.get("perception") or {})}   # older files: eq. 4's sum
     live = config.perception
-    for key in ("map_size", "cell_size_m", "goal_weight", "intensity_map", "intensity_full_scale"):
+    keys = ("map_size", "cell_size_m", "goal_weight", "intensity_map")
+    if trained["intensity_map"] == "sum":          # a mean map does not depend on eq. 4's scale
+        keys += ("intensity_full_scale",)
+    for key in keys:
         if key not in trained or not hasattr(live, key):
             continue
         value, wanted = getattr(live, key), trained[key]
