@@ -28,14 +28,13 @@ def _tree_world(trunk_m=2.0):
     return dataclasses.replace(world, start=dataclasses.replace(world.start, x=2.0 - trunk_m))
 
 
-def _tree_ahead_observation(config, world_name="test-tree-ahead", trunk_m=2.0):
-    """A real observation in the simulator: Spot standing, a tree trunk_m straight ahead, the goal 6 m ahead
-    (``world_name="test-bare"``: the same without the tree)."""
+def _tree_ahead_observation(config, world=None):
+    """A real observation in the simulator: Spot standing at the start of ``world`` (default: a tree 2 m
+    straight ahead, ``_tree_world()``), the goal 6 m ahead."""
     from spot_vapor.driver.sim_backend import SimBackend
     from spot_vapor.perception.observation import Perception
-    from spot_vapor.sim.world import load_world
 
-    world = _tree_world(trunk_m) if world_name == "test-tree-ahead" else load_world(world_name)
+    world = world or _tree_world()
     perception = Perception(config.perception)
     with SimBackend(world, config.sim, seed=0) as backend:
         backend.stand()
@@ -106,10 +105,11 @@ CLOSE_UP_DEFECT = pytest.mark.xfail(strict=True, reason=(
 @pytest.mark.parametrize("trunk_m", [2.0, pytest.param(0.8, marks=CLOSE_UP_DEFECT)])
 def test_default_critic_ranks_heading_into_a_tree_below_heading_past_it(trunk_m):
     config = load_config()
-    obs = _tree_ahead_observation(config, trunk_m=trunk_m)
-    # The tree shows in the maps right ahead: tall and bright cells on the x axis.
+    obs = _tree_ahead_observation(config, _tree_world(trunk_m))
+    # The tree shows in the maps right ahead: bright cells, taller than 0.8 m, on the x axis.
     n, beta = config.perception.map_size, config.perception.cell_size_m
     row = n // 2 + int(trunk_m / beta)
+    assert obs.maps[0, row - 2:row + 3, n // 2 - 2:n // 2 + 2].max() > 75
     assert obs.maps[1, row - 2:row + 3, n // 2 - 2:n // 2 + 2].max() > 40
     scorer = make_scorer("vapor", config)
     q = scorer.score(obs, np.concatenate([INTO_TREE, TREE_CASES[trunk_m]]))
@@ -125,7 +125,9 @@ def test_default_critic_drives_straight_at_the_goal_when_nothing_is_in_the_way()
     docs/results/vapor-i1m's 6,000-update critic passes both tests and still drives worse (70/30/10/60 %): the
     pair is necessary, not sufficient."""
     config = load_config()
-    obs = _tree_ahead_observation(config, "test-bare")
+    from spot_vapor.sim.world import load_world
+
+    obs = _tree_ahead_observation(config, load_world("test-bare"))
     standing = np.zeros((1, 3), dtype=np.float32)
     q = make_scorer("vapor", config).score(obs, np.concatenate([INTO_TREE, PAST_IT, standing]))
     assert np.all(np.isfinite(q))
