@@ -126,6 +126,7 @@ learning:
     threads: 2
     device: cpu                  # cpu | cuda
     terminal_fraction: 0.0       # share of each batch drawn from terminal transitions (docs/learning.md)
+    terminal_kind: any           # ... any of them, or only those ending in a collision (collision)
     precision: float32           # float32 | bfloat16 (autocast, 1.3x faster here; docs/learning.md)
   # Data collection in simulation (`spot-vapor collect`), see docs/data.md.
   collect:

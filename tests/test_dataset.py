@@ -307,6 +307,35 @@ def test_oversampling_terminals_of_a_dataset_without_any_is_a_clear_error(tmp_pa
         ds.sample(8, np.random.default_rng(0), terminal_fraction=0.25)
 
 
+def test_sampler_can_oversample_only_the_transitions_that_end_in_a_collision(tmp_path, config):
+    ds, _ = _build(tmp_path, config)
+    terminal = np.flatnonzero(ds.arrays["done"])
+    assert len(terminal) >= 2
+    # Half the terminal transitions made collisions (goal 5 m off at s', reward -150), half goal arrivals.
+    crash, arrival = terminal[::2], terminal[1::2]
+    ds.arrays["next_goal"][crash] = [5.0, 0.0]
+    ds.arrays["next_goal"][arrival] = [0.2, 0.0]
+    ds.arrays["reward"][crash], ds.arrays["reward"][arrival] = -150.0, 40.0
+    np.testing.assert_array_equal(ds.terminal_indices("collision"), crash)
+    np.testing.assert_array_equal(ds.terminal_indices("any"), terminal)
+    batch = ds.sample(400, np.random.default_rng(3), terminal_fraction=0.25, terminal_kind="collision")
+    assert batch.done[:100].eq(1.0).all() and batch.reward[:100].eq(-150.0).all()
+    mixed = ds.sample(400, np.random.default_rng(3), terminal_fraction=0.25)
+    assert set(mixed.reward[:100].tolist()) == {-150.0, 40.0}
+
+
+def test_oversampling_collisions_of_a_dataset_without_any_is_a_clear_error(tmp_path, config):
+    ds, _ = _build(tmp_path, config)
+    ds.arrays["next_goal"][ds.arrays["done"]] = [0.2, 0.0]      # every episode ends at its goal
+    assert len(ds.terminal_indices("any")) > 0
+    reward_config = ds.meta.pop("reward_config")                  # a meta record without the goal radius
+    with pytest.raises(DatasetError, match=r"reward_config\.d_th_m: missing"):
+        ds.sample(8, np.random.default_rng(0), terminal_fraction=0.25, terminal_kind="collision")
+    ds.meta["reward_config"] = reward_config
+    with pytest.raises(DatasetError, match=r"\.npz: done: holds no terminal transitions ending in a collision"):
+        ds.sample(8, np.random.default_rng(0), terminal_fraction=0.25, terminal_kind="collision")
+
+
 def test_mirrored_transitions_are_the_left_right_reflection(tmp_path, config):
     """Mirror augmentation: the reflected transition is what the robot would have seen and done in the mirrored
     world - maps flipped across the body x axis (goal map included), vy and wz negated, the rest unchanged."""

@@ -49,7 +49,7 @@ class ToyDataset:
                      "stability_model": None, "action_scale": ACTION_SCALE.tolist()}
 
     def sample(self, batch_size: int, rng: np.random.Generator, mirror: bool = False,
-               terminal_fraction: float = 0.0) -> Batch:
+               terminal_fraction: float = 0.0, terminal_kind: str = "any") -> Batch:
         # mirror (the trainer's left-right augmentation) is ignored: the toy's best action is not symmetric
         a = np.clip(self.behaviour(rng, batch_size), -1, 1).astype(np.float32)
         r = -((a - BEST) ** 2).sum(axis=1).astype(np.float32)
@@ -198,6 +198,10 @@ def test_fresh_run_refuses_to_overwrite_an_existing_checkpoint(tmp_path):
     richer.train = dataclasses.replace(richer.train, terminal_fraction=0.25)
     with pytest.raises(CheckpointError, match=r"checkpoint\.pt: learning\.train\.terminal_fraction"):
         train(dataset, "toy", tmp_path, "bc", "none", richer, updates=4, resume=True, progress=False)
+    crashes = tiny_learning()
+    crashes.train = dataclasses.replace(crashes.train, terminal_kind="collision")
+    with pytest.raises(CheckpointError, match=r"checkpoint\.pt: learning\.train\.terminal_kind"):
+        train(dataset, "toy", tmp_path, "bc", "none", crashes, updates=4, resume=True, progress=False)
 
 
 def test_resume_with_nothing_to_resume_says_so(tmp_path):

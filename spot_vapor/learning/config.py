@@ -125,6 +125,7 @@ class BCConfig:
 
 
 PRECISIONS = ("float32", "bfloat16")
+TERMINAL_KINDS = ("any", "collision")
 
 
 @dataclass
@@ -144,6 +145,9 @@ class TrainConfig:
     # rewards (+40, -150) but are ~1.5 % of a dataset: uniformly, a run of 2,000 updates shows each contact to the
     # critic about twice. 0 = uniform sampling, exactly as before the option existed.
     terminal_fraction: float = 0.0
+    # Which terminal transitions that share is drawn from: "any" (goal reached or collision) or "collision" (done
+    # with the goal not reached at s': contact with a solid), which shows the crashes without the goal arrivals.
+    terminal_kind: str = "any"
     # "bfloat16": each update runs under torch.autocast (convolutions and matrix products in bfloat16, weights,
     # optimizer state and losses in float32). 1.3x faster on this CPU (docs/learning.md, Speed), more on a GPU;
     # a model trained so is scored in float32 like any other. "float32": the default, exact as before.
@@ -156,6 +160,8 @@ class TrainConfig:
             problems.append(("device", "must be 'cpu', 'cuda' or 'cuda:N'"))
         if self.precision not in PRECISIONS:
             problems.append(("precision", f"must be one of {list(PRECISIONS)}"))
+        if self.terminal_kind not in TERMINAL_KINDS:
+            problems.append(("terminal_kind", f"must be one of {list(TERMINAL_KINDS)}"))
         return problems
 
 

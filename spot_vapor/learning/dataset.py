@@ -97,7 +97,7 @@ class OfflineDataset:
         self._prop = arrays["prop"].astype(np.float32)
         self._intensity_t = torch.from_numpy(self._intensity)
         self._height_t = torch.from_numpy(self._height)
-        self._terminal_idx: np.ndarray | None = None     # indices of done transitions, on first use
+        self._terminal_idx: dict[str, np.ndarray] = {}   # terminal kind -> indices of those transitions, on first use
 
     def __len__(self) -> int:
         return int(self.arrays["tick"].shape[0])
@@ -139,23 +139,42 @@ class OfflineDataset:
         out[:, 2] = torch.from_numpy(self.goal_maps(goals, d_tot))
         return out
 
+    def terminal_indices(self, kind: str = "any") -> np.ndarray:
+        """Indices of the terminal transitions: "any" (done), or "collision" (done with the goal not reached at s',
+        i.e. farther than the reward config's d_th_m: the episode ended in contact with a solid)."""
+        if kind not in self._terminal_idx:
+            done = np.asarray(self.arrays["done"], dtype=bool)
+            if kind == "collision":
+                d_th = (self.meta.get("reward_config") or {}).get("d_th_m")
+                if d_th is None:
+                    raise DatasetError(self.source, "meta_json.reward_config.d_th_m",
+                                       "missing: cannot tell collisions from goal arrivals")
+                d_th = float(d_th)
+                done = done & (np.linalg.norm(self.arrays["next_goal"], axis=1) > d_th)
+            elif kind != "any":
+                raise ValueError(f"unknown terminal kind {kind!r}")
+            self._terminal_idx[kind] = np.flatnonzero(done)
+        return self._terminal_idx[kind]
+
     def sample(self, batch_size: int, rng: np.random.Generator, mirror: bool = False,
-               terminal_fraction: float = 0.0) -> Batch:
+               terminal_fraction: float = 0.0, terminal_kind: str = "any") -> Batch:
         """Uniformly sample ``batch_size`` transitions (with replacement) using ``rng``; with ``mirror``, each one is
         mirrored left-right with probability 1/2 (see ``batch``). With ``terminal_fraction`` > 0, that share of the
-        batch (rounded) is drawn uniformly from the terminal transitions instead (goal reached or collision), and a
-        dataset without any is an error; 0 draws exactly what it drew before the option existed."""
+        batch (rounded) is drawn uniformly from the terminal transitions of ``terminal_kind`` instead (see
+        ``terminal_indices``), and a dataset without any is an error; 0 draws exactly what it drew before the
+        option existed."""
         if len(self) == 0:
             raise DatasetError(self.source, "", "dataset holds no transitions")
         idx = rng.integers(0, len(self), size=int(batch_size))
         n_terminal = int(round(terminal_fraction * batch_size))
         if n_terminal:
-            if self._terminal_idx is None:
-                self._terminal_idx = np.flatnonzero(self.arrays["done"])
-            if not len(self._terminal_idx):
-                raise DatasetError(self.source, "done", f"holds no terminal transitions (goal reached or collision) "
-                                   f"for learning.train.terminal_fraction {terminal_fraction} to draw from")
-            idx[:n_terminal] = self._terminal_idx[rng.integers(0, len(self._terminal_idx), size=n_terminal)]
+            terminal = self.terminal_indices(terminal_kind)
+            if not len(terminal):
+                which = "(goal reached or collision)" if terminal_kind == "any" else "ending in a collision"
+                raise DatasetError(self.source, "done", f"holds no terminal transitions {which} for "
+                                   f"learning.train.terminal_fraction {terminal_fraction} "
+                                   f"(terminal_kind {terminal_kind}) to draw from")
+            idx[:n_terminal] = terminal[rng.integers(0, len(terminal), size=n_terminal)]
         flip = rng.random(len(idx)) < 0.5 if mirror else None
         return self.batch(idx, flip)
 

@@ -163,7 +163,8 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
         # The batch stream depends on the augmentation and the terminal share, the arithmetic on the precision
         # (checkpoints without a key were made before it existed, i.e. without it).
         made_with = ckpt["learning"].get("train", {})
-        for key, absent in (("mirror_augment", False), ("terminal_fraction", 0.0), ("precision", "float32")):
+        for key, absent in (("mirror_augment", False), ("terminal_fraction", 0.0), ("terminal_kind", "any"),
+                            ("precision", "float32")):
             if made_with.get(key, absent) != getattr(learning.train, key):
                 raise CheckpointError(str(ckpt_path), f"learning.train.{key}",
                                       "differs from the checkpoint's; resume needs the same one")
@@ -195,7 +196,8 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
     with open(metrics_path, "a") as metrics_file:
         while algorithm.updates < total:
             batch = batch_to(dataset.sample(learning.batch_size, rng, learning.train.mirror_augment,
-                                              learning.train.terminal_fraction), device)
+                                              learning.train.terminal_fraction, learning.train.terminal_kind),
+                             device)
             with torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.precision == "bfloat16"):
                 m = algorithm.update(batch)
             for k, v in m.items():
