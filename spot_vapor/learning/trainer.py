@@ -160,7 +160,7 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
             if ckpt["learning"].get(section) != learning_dict[section]:
                 raise CheckpointError(str(ckpt_path), f"learning.{section}",
                                       "configuration differs from the checkpoint's; resume needs the same one")
-        # The batch stream depends on the augmentation and the terminal share, the arithmetic on the precision
+        # The batch stream depends on the augmentation and the terminal share and kind, the arithmetic on the precision
         # (checkpoints without a key were made before it existed, i.e. without it).
         made_with = ckpt["learning"].get("train", {})
         for key, absent in (("mirror_augment", False), ("terminal_fraction", 0.0), ("terminal_kind", "any"),
