@@ -141,7 +141,9 @@ class OfflineDataset:
 
     def terminal_indices(self, kind: str = "any") -> np.ndarray:
         """Indices of the terminal transitions: "any" (done), or "collision" (done with the goal not reached at s',
-        i.e. farther than the reward config's d_th_m: the episode ended in contact with a solid)."""
+        i.e. farther than the reward config's d_th_m: the episode ended in contact with a solid). The dataset does
+        not store why an episode ended, so this reads it from the geometry; a contact within d_th_m of the goal
+        (rare: the builder then applies both the arrival reward and the penalty) counts as an arrival here."""
         if kind not in self._terminal_idx:
             done = np.asarray(self.arrays["done"], dtype=bool)
             if kind == "collision":
