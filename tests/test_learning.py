@@ -17,7 +17,8 @@ from spot_vapor.learning.checkpoint import CheckpointError, load_checkpoint
 from spot_vapor.learning.config import LearningConfig, NetworkConfig, TrainConfig
 from spot_vapor.learning.dataset import DATASET_FORMAT, Batch, OfflineDataset, save_dataset
 from spot_vapor.learning.model_file import load_model_file
-from spot_vapor.learning.networks import TwinCritic, Variant, conv_trunk_output_size
+from spot_vapor.learning import phase_split
+from spot_vapor.learning.networks import SPLIT_MIN_BATCH, TwinCritic, Variant, conv_trunk_output_size
 from spot_vapor.learning.trainer import make_algorithm, train
 
 torch.set_num_threads(1)
@@ -85,6 +86,55 @@ def test_conv_trunk_gives_900_features_for_40x40_maps():
     # the no-attention ablation really removes the CBAM blocks
     no_att = TwinCritic(40, NetworkConfig(), Variant(attention=False))
     assert sum(p.numel() for p in no_att.parameters()) < sum(p.numel() for p in critic.parameters())
+
+
+@pytest.mark.parametrize("kernel, padding, stride", [(3, 0, 1), (5, 0, 1), (5, 2, 1), (7, 3, 1), (5, 0, 2),
+                                                     (3, 1, 1), (7, 0, 1), (3, 0, 2)])
+def test_a_phase_split_convolution_is_the_convolution_it_splits(kernel, padding, stride):
+    g = torch.Generator().manual_seed(kernel * 10 + padding + stride)
+    conv = torch.nn.Conv2d(3, 5, kernel, padding=padding, stride=stride).double()
+    x = torch.randn(2, 3, 16, 16, generator=g, dtype=torch.float64)
+    out = phase_split.conv2d(phase_split.split(x), conv)
+    want = conv(x)
+    if stride == 1:
+        want = phase_split.split(want)
+    assert out.shape == want.shape
+    assert torch.allclose(out, want, atol=1e-12)
+
+
+def test_phase_split_refuses_what_it_cannot_split():
+    with pytest.raises(ValueError, match="even map sizes"):
+        phase_split.split(torch.zeros(1, 3, 15, 15))
+    for conv in (torch.nn.Conv2d(3, 4, 4), torch.nn.Conv2d(3, 4, 3, padding=1, stride=2)):
+        with pytest.raises(ValueError, match="cannot run Conv2d"):    # an odd output size; uneven padding
+            phase_split.conv2d(phase_split.split(torch.zeros(1, 3, 16, 16)), conv)
+
+
+@pytest.mark.parametrize("variant", [Variant(), Variant(attention=False)], ids=["cbam", "no-attention"])
+def test_the_trunk_runs_phase_split_on_training_batches_with_the_same_features_and_gradients(variant, monkeypatch):
+    torch.manual_seed(0)
+    encoder = TwinCritic(40, NetworkConfig(), variant).encoder.maps.double()
+    maps = torch.rand(SPLIT_MIN_BATCH, 3, 40, 40, dtype=torch.float64) * 100
+    calls = []
+    monkeypatch.setattr(type(encoder), "forward_split",
+                        lambda self, m, real=type(encoder).forward_split: calls.append(len(m)) or real(self, m))
+    fast, reference = encoder(maps), encoder.forward_reference(maps)
+    assert calls == [SPLIT_MIN_BATCH]                   # the training batch took the split path...
+    encoder(maps[:1])
+    assert calls == [SPLIT_MIN_BATCH]                   # ...the planner's batch of one did not
+    assert torch.allclose(fast, reference, rtol=0, atol=1e-12)
+    params = list(encoder.parameters())
+    weights = torch.rand(fast.shape, dtype=torch.float64)
+    for g_fast, g_ref in zip(torch.autograd.grad((fast * weights).sum(), params),
+                             torch.autograd.grad((reference * weights).sum(), params)):
+        assert torch.allclose(g_fast, g_ref, rtol=1e-9, atol=1e-12)
+
+
+def test_maps_of_odd_size_run_at_full_resolution():
+    critic = TwinCritic(41, NetworkConfig(), Variant())
+    with torch.no_grad():
+        f = critic.encode(torch.rand(SPLIT_MIN_BATCH, 3, 41, 41) * 100, torch.zeros(SPLIT_MIN_BATCH, 2))
+    assert f.shape == (SPLIT_MIN_BATCH, conv_trunk_output_size(41) + 128)
 
 
 def test_cql_lowers_q_on_out_of_distribution_actions_relative_to_sac():

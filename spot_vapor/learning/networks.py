@@ -37,12 +37,14 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from spot_vapor.learning import phase_split
 from spot_vapor.learning.config import ABLATIONS, NetworkConfig
 
 MAP_CHANNELS = 3          # intensity, height, goal
 PROPRIO_DIM = 2           # sigma^2_PC1, sigma^2_PC2
 ACTION_DIM = 3            # vx, vy, wz (normalised)
 MAP_SCALE = 100.0         # maps arrive in [0, 100]; the network sees [0, 1]
+SPLIT_MIN_BATCH = 64      # MapEncoder runs phase-split from this batch size (measured crossover 16-64)
 
 
 @dataclass(frozen=True)
@@ -95,6 +97,14 @@ class ChannelAttention(nn.Module):
         mx = self.mlp(F.adaptive_max_pool2d(x, 1).flatten(1))
         return x * torch.sigmoid(avg + mx)[:, :, None, None]
 
+    def forward_split(self, x: torch.Tensor) -> torch.Tensor:
+        """The same on phase-split maps (B, 4C, h, w) (phase_split.py): pool over all four phases of a channel."""
+        b = x.shape[0]
+        avg = self.mlp(F.adaptive_avg_pool2d(x, 1).view(b, phase_split.PHASES, -1).mean(dim=1))
+        mx = self.mlp(F.adaptive_max_pool2d(x, 1).view(b, phase_split.PHASES, -1).amax(dim=1))
+        gate = torch.sigmoid(avg + mx)                                        # (B, C)
+        return phase_split.unphases(phase_split.phases(x) * gate[:, None, None, None, :])
+
 
 class SpatialAttention(nn.Module):
     """CBAM spatial attention: conv over [mean, max] across channels, sigmoid gate per cell.
@@ -108,6 +118,14 @@ class SpatialAttention(nn.Module):
         pooled = torch.cat([x.mean(dim=1, keepdim=True), x.amax(dim=1, keepdim=True)], dim=1)
         return x * torch.sigmoid(self.conv(pooled))
 
+    def forward_split(self, x: torch.Tensor) -> torch.Tensor:
+        """The same on phase-split maps (B, 4C, h, w): the channel mean and max of each phase as the split
+        2-channel map (B, 8, h, w), the convolution phase-split, and each phase's gate applied to its channels."""
+        view = phase_split.phases(x)                                            # (B, h, w, 4, C)
+        pooled = torch.stack([view.mean(dim=4), view.amax(dim=4)], dim=4)     # (B, h, w, 4, 2)
+        gate = torch.sigmoid(phase_split.conv2d(phase_split.unphases(pooled), self.conv))     # (B, 4, h, w)
+        return phase_split.unphases(view * gate.permute(0, 2, 3, 1)[..., None])
+
 
 class CBAM(nn.Module):
     def __init__(self, channels: int, reduction: int, kernel: int):
@@ -117,6 +135,9 @@ class CBAM(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.spatial(self.channel(x))
+
+    def forward_split(self, x: torch.Tensor) -> torch.Tensor:
+        return self.spatial.forward_split(self.channel.forward_split(x))
 
 
 @dataclass(frozen=True)
@@ -210,7 +231,29 @@ class MapEncoder(nn.Module):
         return x
 
     def forward(self, maps: torch.Tensor) -> torch.Tensor:
+        # Large batches (training) run phase-split, small ones (the planner's batch of 1) at full resolution:
+        # splitting costs a few fixed steps per layer that only pay off from about 64 maps (the same value either
+        # way, to float32 rounding; test_learning). Odd map sizes cannot be split.
+        if maps.shape[0] >= SPLIT_MIN_BATCH and maps.shape[-1] % 2 == 0:
+            return self.forward_split(maps)
+        return self.forward_reference(maps)
+
+    def forward_reference(self, maps: torch.Tensor) -> torch.Tensor:
+        """The trunk run layer by layer at full resolution: the definition forward_split must equal."""
         return self.layers(self.prepare(maps).contiguous(memory_format=torch.channels_last))
+
+    def forward_split(self, maps: torch.Tensor) -> torch.Tensor:
+        """The same trunk on phase-split maps (phase_split.py), about 1.25x faster for a whole CQL-SAC update at
+        batch 256: its convolutions run on 12-32 channels instead of 3-8."""
+        x = phase_split.split(self.prepare(maps))
+        for layer in self.layers:
+            if isinstance(layer, nn.Conv2d):
+                x = phase_split.conv2d(x, layer)
+            elif isinstance(layer, CBAM):
+                x = layer.forward_split(x)
+            else:
+                x = layer(x)            # ReLU, Identity, and Flatten after the stride-2 conv (full order again)
+        return x
 
 
 class StateEncoder(nn.Module):
