@@ -50,7 +50,7 @@ def _axis_plan(k: int, padding: int, stride: int) -> tuple[int, int, tuple]:
 @lru_cache(maxsize=None)
 def _gather_index(k: int, padding: int, stride: int) -> tuple[torch.Tensor, int, int, int]:
     """Index into the fine kernel flattened with a trailing zero (k * k taps + 1) that builds the coarse kernel
-    (q_out, r_in, K, K); and K, the coarse padding, the number of output phases."""
+    (output phase q, input phase r, K, K); and K, the coarse padding, the number of output phases."""
     size, pad, table = _axis_plan(k, padding, stride)
     out_axis = len(table)
     zero = k * k
@@ -69,7 +69,8 @@ def _gather_index(k: int, padding: int, stride: int) -> tuple[torch.Tensor, int,
 
 def coarse_weight(weight: torch.Tensor, padding: int, stride: int) -> tuple[torch.Tensor, int]:
     """The fine weight (C_out, C_in, k, k) as the weight of the equivalent convolution on split maps:
-    (C_out * q, C_in * 4, K, K), q = 4 output phases for stride 1 and 1 for stride 2; and its padding."""
+    (q C_out, 4 C_in, K, K) in the phase-major channel order, q = 4 output phases for stride 1 and 1 for stride 2;
+    and its padding."""
     c_out, c_in, k, k2 = weight.shape
     if k != k2 or stride not in (1, 2):
         raise ValueError(f"phase split needs square kernels and stride 1 or 2, got {tuple(weight.shape)}, {stride}")
@@ -92,7 +93,8 @@ def conv2d(split: torch.Tensor, conv: torch.nn.Conv2d) -> torch.Tensor:
     k, size, coarse = conv.kernel_size[0], 2 * split.shape[-1], split.shape[-1] + 2 * pad - weight.shape[-1] + 1
     fine = (size + 2 * padding - k) // stride + 1
     if fine != (2 * coarse if stride == 1 else coarse):
-        raise ValueError(f"phase split cannot run {conv} on {size} x {size} maps: the split output would not tile the fine one")
+        raise ValueError(f"phase split cannot run {conv} on {size} x {size} maps: "
+                         "the split output would not tile the fine one")
     bias = conv.bias
     if bias is not None and stride == 1:
         bias = bias.repeat(PHASES)
