@@ -98,8 +98,8 @@ CLOSE_UP_DEFECT = pytest.mark.xfail(strict=True, reason=(
     "it scores straight on 2.4 Q above strafing past (below standing still, though), against a collision penalty "
     "of 150: Q at the data's crash actions is far from fitted after 2,000 updates. Every critic trained before it "
     "scored straight on there 6-10 Q above the ways past, whatever its data or inputs (docs/results/vapor-imean). "
-    "Critics that fit the crashes (oversampled terminals, 4,000 updates) can pass it (one seed of two) but reach "
-    "the goal less often in the loop (docs/results/vapor-t10). "
+    "Critics that fit the crashes better (oversampled terminals, longer training) pass it for some seeds, but "
+    "each such recipe reaches the goal less often in the loop over its seeds (docs/results/vapor-t10, vapor-t10u). "
     "In the loop the planner's admissible-velocity cut keeps Spot off trunks "
     "(test_shipped_vapor_planner_does_not_drive_into_the_tree_ahead)."))
 
