@@ -233,8 +233,9 @@ class MapEncoder(nn.Module):
     def forward(self, maps: torch.Tensor) -> torch.Tensor:
         # Large batches (training) run phase-split, small ones (the planner's batch of 1) at full resolution:
         # splitting costs a few fixed steps per layer that only pay off from about 64 maps (the same value either
-        # way, to float32 rounding; test_learning). Odd map sizes cannot be split.
-        if maps.shape[0] >= SPLIT_MIN_BATCH and maps.shape[-1] % 2 == 0:
+        # way, to float32 rounding; test_learning). Odd map sizes cannot be split. The split answers oneDNN's
+        # CPU kernels; on a GPU it is unmeasured, so there the trunk runs as defined.
+        if maps.shape[0] >= SPLIT_MIN_BATCH and maps.shape[-1] % 2 == 0 and maps.device.type == "cpu":
             return self.forward_split(maps)
         return self.forward_reference(maps)
 
