@@ -122,6 +122,9 @@ def test_the_trunk_runs_phase_split_on_training_batches_with_the_same_features_a
     assert calls == [SPLIT_MIN_BATCH]                   # the training batch took the split path...
     encoder(maps[:1])
     assert calls == [SPLIT_MIN_BATCH]                   # ...the planner's batch of one did not
+    encoder.phase_split = False
+    encoder(maps)
+    assert calls == [SPLIT_MIN_BATCH]                   # nor a batch with the split switched off (bench train)
     assert torch.allclose(fast, reference, rtol=0, atol=1e-12)
     params = list(encoder.parameters())
     weights = torch.rand(fast.shape, dtype=torch.float64)

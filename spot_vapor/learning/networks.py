@@ -214,6 +214,7 @@ class MapEncoder(nn.Module):
         )
         self.out_dim = conv_trunk_output_size(map_size)
         self.goal_relative, self.goal_contrast = config.goal_relative, float(config.goal_contrast)
+        self.phase_split = True     # False: always the full-resolution path (the speed comparison in bench train)
         # Channels-last (NHWC) weights and activations: the CPU (oneDNN) kernels for these few-channel convolutions
         # run 2-4x faster in that layout, mostly in the backward pass; the maths and the flattened feature order are
         # unchanged (flatten follows the logical NCHW order). Measured: encoder forward+backward at batch 256 on 2
@@ -235,7 +236,8 @@ class MapEncoder(nn.Module):
         # splitting costs a few fixed steps per layer that only pay off from about 64 maps (the same value either
         # way, to float32 rounding; test_learning). Odd map sizes cannot be split. The split answers oneDNN's
         # CPU kernels; on a GPU it is unmeasured, so there the trunk runs as defined.
-        if maps.shape[0] >= SPLIT_MIN_BATCH and maps.shape[-1] % 2 == 0 and maps.device.type == "cpu":
+        if (self.phase_split and maps.shape[0] >= SPLIT_MIN_BATCH and maps.shape[-1] % 2 == 0
+                and maps.device.type == "cpu"):
             return self.forward_split(maps)
         return self.forward_reference(maps)
 
