@@ -13,11 +13,11 @@ import pytest
 import torch
 
 from spot_vapor.config import ConfigError
+from spot_vapor.learning import phase_split
 from spot_vapor.learning.checkpoint import CheckpointError, load_checkpoint
 from spot_vapor.learning.config import LearningConfig, NetworkConfig, TrainConfig
 from spot_vapor.learning.dataset import DATASET_FORMAT, Batch, OfflineDataset, save_dataset
 from spot_vapor.learning.model_file import load_model_file
-from spot_vapor.learning import phase_split
 from spot_vapor.learning.networks import SPLIT_MIN_BATCH, TwinCritic, Variant, conv_trunk_output_size
 from spot_vapor.learning.trainer import make_algorithm, train
 
@@ -115,9 +115,13 @@ def test_the_trunk_runs_phase_split_on_training_batches_with_the_same_features_a
     torch.manual_seed(0)
     encoder = TwinCritic(40, NetworkConfig(), variant).encoder.maps.double()
     maps = torch.rand(SPLIT_MIN_BATCH, 3, 40, 40, dtype=torch.float64) * 100
-    calls = []
-    monkeypatch.setattr(type(encoder), "forward_split",
-                        lambda self, m, real=type(encoder).forward_split: calls.append(len(m)) or real(self, m))
+    calls, split_path = [], type(encoder).forward_split
+
+    def counted(self, m):
+        calls.append(len(m))
+        return split_path(self, m)
+
+    monkeypatch.setattr(type(encoder), "forward_split", counted)
     fast, reference = encoder(maps), encoder.forward_reference(maps)
     assert calls == [SPLIT_MIN_BATCH]                   # the training batch took the split path...
     encoder(maps[:1])
