@@ -6,8 +6,9 @@ as the official code did) and their ratio, from the same run; ``cql_updates_per_
 trunk without the phase split, networks.MapEncoder) and ``cql_phase_split_speedup``;
 ``cql_bfloat16_updates_per_s`` (the update under bfloat16 autocast, `train --precision bfloat16`); per-ablation
 rates; ``iql_updates_per_s`` and ``bc_updates_per_s``; and ``score_vapor_256_ms`` /
-``score_vapor_256_reencode_ms``: the vapor scorer alone over 256 candidates on one thread (the whole-tick figures are ``tick_vapor_ms`` in `spot-vapor bench tick`). The batch is
-synthetic (random maps): speed does not depend on the data.
+``score_vapor_256_reencode_ms``: the vapor scorer alone over 256 candidates on one thread (the whole-tick
+figures are ``tick_vapor_ms`` in `spot-vapor bench tick`). The batch is synthetic (random maps): speed does not
+depend on the data.
 """
 
 from __future__ import annotations
