@@ -13,12 +13,12 @@ import pytest
 import torch
 
 from spot_vapor.config import ConfigError
-from spot_vapor.learning import phase_split
+from spot_vapor.learning import cbam_fused, phase_split
 from spot_vapor.learning.checkpoint import CheckpointError, load_checkpoint
 from spot_vapor.learning.config import LearningConfig, NetworkConfig, TrainConfig
 from spot_vapor.learning.dataset import DATASET_FORMAT, Batch, OfflineDataset, save_dataset
 from spot_vapor.learning.model_file import load_model_file
-from spot_vapor.learning.networks import SPLIT_MIN_BATCH, TwinCritic, Variant, conv_trunk_output_size
+from spot_vapor.learning.networks import CBAM, SPLIT_MIN_BATCH, TwinCritic, Variant, conv_trunk_output_size
 from spot_vapor.learning.trainer import make_algorithm, train
 
 torch.set_num_threads(1)
@@ -135,6 +135,26 @@ def test_the_trunk_runs_phase_split_on_training_batches_with_the_same_features_a
     for g_fast, g_ref in zip(torch.autograd.grad((fast * weights).sum(), params),
                              torch.autograd.grad((reference * weights).sum(), params)):
         assert torch.allclose(g_fast, g_ref, rtol=1e-9, atol=1e-12)
+
+
+def test_the_fused_cbam_kernels_compute_cbam_and_its_gradients():
+    torch.manual_seed(1)
+    block = CBAM(8, 2, 7).double()
+    # ReLU'd activations, as in the trunk: exact zeros, which tie for the maxima
+    x = torch.relu(torch.randn(6, 32, 9, 9, dtype=torch.float64)).contiguous(memory_format=torch.channels_last)
+    x.requires_grad_(True)
+    fused, reference = block.forward_split(x), block.forward_split_torch(x)
+    assert torch.allclose(fused, reference, rtol=0, atol=1e-13)
+    weights = torch.rand(fused.shape, dtype=torch.float64)
+    inputs = [x] + list(block.parameters())
+    g_fused = torch.autograd.grad((fused * weights).sum(), inputs)
+    g_reference = torch.autograd.grad((reference * weights).sum(), inputs)
+    # dL/dx where x > 0 (at the zeros the ties share the gradient differently, and the ReLU before drops it)
+    assert torch.allclose(g_fused[0] * (x > 0), g_reference[0] * (x > 0), rtol=0, atol=1e-12)
+    for a, b in zip(g_fused[1:], g_reference[1:]):
+        assert torch.allclose(a, b, rtol=1e-10, atol=1e-12)
+    with torch.autocast("cpu", dtype=torch.bfloat16):        # bfloat16 stays with the torch operations
+        assert not cbam_fused.supports(x.float())
 
 
 def test_maps_of_odd_size_run_at_full_resolution():

@@ -37,7 +37,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from spot_vapor.learning import phase_split
+from spot_vapor.learning import cbam_fused, phase_split
 from spot_vapor.learning.config import ABLATIONS, NetworkConfig
 
 MAP_CHANNELS = 3          # intensity, height, goal
@@ -93,16 +93,18 @@ class ChannelAttention(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         # The pooling ops rather than mean/amax over (2, 3): the same values, but max pooling back-propagates
         # through its saved indices where amax rebuilds an equality mask - 11 -> 2 ms at batch 256 on 2 threads.
-        avg = self.mlp(F.adaptive_avg_pool2d(x, 1).flatten(1))
-        mx = self.mlp(F.adaptive_max_pool2d(x, 1).flatten(1))
-        return x * torch.sigmoid(avg + mx)[:, :, None, None]
+        gate = self.gate(F.adaptive_avg_pool2d(x, 1).flatten(1), F.adaptive_max_pool2d(x, 1).flatten(1))
+        return x * gate[:, :, None, None]
+
+    def gate(self, avg: torch.Tensor, mx: torch.Tensor) -> torch.Tensor:
+        """The gate (B, C) from the channels' mean and max over the map, each (B, C)."""
+        return torch.sigmoid(self.mlp(avg) + self.mlp(mx))
 
     def forward_split(self, x: torch.Tensor) -> torch.Tensor:
         """The same on phase-split maps (B, 4C, h, w) (phase_split.py): pool over all four phases of a channel."""
         b = x.shape[0]
-        avg = self.mlp(F.adaptive_avg_pool2d(x, 1).view(b, phase_split.PHASES, -1).mean(dim=1))
-        mx = self.mlp(F.adaptive_max_pool2d(x, 1).view(b, phase_split.PHASES, -1).amax(dim=1))
-        gate = torch.sigmoid(avg + mx)                                        # (B, C)
+        gate = self.gate(F.adaptive_avg_pool2d(x, 1).view(b, phase_split.PHASES, -1).mean(dim=1),
+                         F.adaptive_max_pool2d(x, 1).view(b, phase_split.PHASES, -1).amax(dim=1))
         return phase_split.unphases(phase_split.phases(x) * gate[:, None, None, None, :])
 
 
@@ -123,8 +125,12 @@ class SpatialAttention(nn.Module):
         2-channel map (B, 8, h, w), the convolution phase-split, and each phase's gate applied to its channels."""
         view = phase_split.phases(x)                                            # (B, h, w, 4, C)
         pooled = torch.stack([view.mean(dim=4), view.amax(dim=4)], dim=4)     # (B, h, w, 4, 2)
-        gate = torch.sigmoid(phase_split.conv2d(phase_split.unphases(pooled), self.conv))     # (B, 4, h, w)
+        gate = self.gate_split(phase_split.unphases(pooled))                    # (B, 4, h, w)
         return phase_split.unphases(view * gate.permute(0, 2, 3, 1)[..., None])
+
+    def gate_split(self, pooled: torch.Tensor) -> torch.Tensor:
+        """The gate on phase-split maps: the split [mean, max] map (B, 8, h, w) -> (B, 4, h, w)."""
+        return torch.sigmoid(phase_split.conv2d(pooled, self.conv))
 
 
 class CBAM(nn.Module):
@@ -137,6 +143,23 @@ class CBAM(nn.Module):
         return self.spatial(self.channel(x))
 
     def forward_split(self, x: torch.Tensor) -> torch.Tensor:
+        """CBAM on phase-split maps (B, 4C, h, w): the numba kernels of cbam_fused.py where they apply (float32 or
+        float64 on the CPU; 1.2x a whole CQL-SAC update), else the torch operations (forward_split_torch)."""
+        if not cbam_fused.supports(x):
+            return self.forward_split_torch(x)
+        b, c4, h, w = x.shape
+        pixels = h * w * phase_split.PHASES
+
+        def spatial_gate(pooled):                  # (B, N, 2), N in the split memory order -> (B, N)
+            split_pooled = pooled.reshape(b, h, w, 2 * phase_split.PHASES).permute(0, 3, 1, 2)
+            return self.spatial.gate_split(split_pooled).permute(0, 2, 3, 1).reshape(b, pixels)
+
+        activations = x.permute(0, 2, 3, 1).reshape(b, pixels, c4 // phase_split.PHASES)    # (B, N, C)
+        y = cbam_fused.cbam(activations, self.channel.gate, spatial_gate, self.channel.parameters(),
+                            self.spatial.parameters())
+        return y.view(b, h, w, c4).permute(0, 3, 1, 2)
+
+    def forward_split_torch(self, x: torch.Tensor) -> torch.Tensor:
         return self.spatial.forward_split(self.channel.forward_split(x))
 
 
