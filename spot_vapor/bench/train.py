@@ -2,8 +2,9 @@
 
 Keys: ``cql_updates_per_s`` (the state encoded once per network per batch and broadcast over the 1 + 3 N actions
 per state), ``cql_updates_per_s_reencode`` (the same update re-running the encoder for every (state, action) pair,
-as the official code did) and their ratio, from the same run; ``cql_updates_per_s_full_resolution`` (the conv
-trunk without the phase split, networks.MapEncoder) and ``cql_phase_split_speedup``;
+as the official code did) and their ratio, from the same run; ``cql_updates_per_s_plain_trunk`` (the conv trunk as
+plain torch layers at full resolution: no phase split, no fused CBAM; networks.MapEncoder) and
+``cql_trunk_speedup``;
 ``cql_bfloat16_updates_per_s`` (the update under bfloat16 autocast, `train --precision bfloat16`); per-ablation
 rates; ``iql_updates_per_s`` and ``bc_updates_per_s``; and ``score_vapor_256_ms`` /
 ``score_vapor_256_reencode_ms``: the vapor scorer alone over 256 candidates on one thread (the whole-tick
@@ -92,14 +93,14 @@ def run(quick: bool = False) -> dict:
     cql = make_algorithm("cql-sac", "none", n, learning, frame=frame)
     result["parameters_cql_sac"] = cql.parameter_count()
     result["cql_updates_per_s"] = updates_per_s(cql, batch, repeats)
-    # The same update with the conv trunk at full resolution (no phase split), for the ratio in the same run.
-    full = make_algorithm("cql-sac", "none", n, learning, frame=frame)
-    for module in full.modules.values():
+    # The same update with the plain trunk (full resolution, torch CBAM), for the ratio in the same run.
+    plain = make_algorithm("cql-sac", "none", n, learning, frame=frame)
+    for module in plain.modules.values():
         for encoder in module.modules():
             if isinstance(encoder, MapEncoder):
                 encoder.phase_split = False
-    result["cql_updates_per_s_full_resolution"] = updates_per_s(full, batch, repeats)
-    result["cql_phase_split_speedup"] = result["cql_updates_per_s"] / result["cql_updates_per_s_full_resolution"]
+    result["cql_updates_per_s_plain_trunk"] = updates_per_s(plain, batch, repeats)
+    result["cql_trunk_speedup"] = result["cql_updates_per_s"] / result["cql_updates_per_s_plain_trunk"]
     reencode = make_algorithm("cql-sac", "none", n, learning, reencode_per_action=True, frame=frame)
     result["cql_updates_per_s_reencode"] = updates_per_s(reencode, batch, 1 if quick else 2, warmup=0 if quick else 1)
     result["cql_reencode_slowdown"] = result["cql_updates_per_s"] / result["cql_updates_per_s_reencode"]

@@ -237,7 +237,7 @@ class MapEncoder(nn.Module):
         )
         self.out_dim = conv_trunk_output_size(map_size)
         self.goal_relative, self.goal_contrast = config.goal_relative, float(config.goal_contrast)
-        self.phase_split = True     # False: always the full-resolution path (the speed comparison in bench train)
+        self.phase_split = True     # False: always the plain full-resolution path (the comparison in bench train)
         # Channels-last (NHWC) weights and activations: the CPU (oneDNN) kernels for these few-channel convolutions
         # run 2-4x faster in that layout, mostly in the backward pass; the maths and the flattened feature order are
         # unchanged (flatten follows the logical NCHW order). Measured: encoder forward+backward at batch 256 on 2
