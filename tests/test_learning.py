@@ -153,8 +153,11 @@ def test_the_fused_cbam_kernels_compute_cbam_and_its_gradients():
     assert torch.allclose(g_fused[0] * (x > 0), g_reference[0] * (x > 0), rtol=0, atol=1e-12)
     for a, b in zip(g_fused[1:], g_reference[1:]):
         assert torch.allclose(a, b, rtol=1e-10, atol=1e-12)
-    with torch.autocast("cpu", dtype=torch.bfloat16):        # bfloat16 stays with the torch operations
-        assert not cbam_fused.supports(x.float())
+    with torch.autocast("cpu", dtype=torch.bfloat16):        # under autocast: computed in float32 from bfloat16
+        block, x32 = block.float(), x.detach().float()
+        fast = block.forward_split(x32.bfloat16())
+        assert fast.dtype == torch.float32
+        assert torch.allclose(fast, block.forward_split_torch(x32), rtol=0.02, atol=0.02)
 
 
 def test_maps_of_odd_size_run_at_full_resolution():

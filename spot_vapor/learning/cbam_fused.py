@@ -11,7 +11,8 @@ The kernels see the activations as (B, N, C): N pixels of C channels, contiguous
 last tensor, full resolution or phase-split, is one). The maths is CBAM's: channel gate g_c = sigmoid(MLP(mean_n x)
 + MLP(max_n x)), spatial gate g_s = sigmoid(conv([mean_c, max_c] of x g_c)), y = x g_c g_s. Where several values
 tie for a maximum, the gradient goes to the first of them (torch's amax shares it among them); in the trunk the
-ties are the zeros of a ReLU, whose gradient the ReLU discards either way.
+ties are the zeros of a ReLU, whose gradient the ReLU discards either way. Under bfloat16 autocast the block is
+computed in float32 (the activations cast on the way in): cheaper than the torch operations in bfloat16.
 """
 
 from __future__ import annotations
@@ -131,6 +132,7 @@ class _FusedCBAM(torch.autograd.Function):
     gate's."""
 
     @staticmethod
+    @torch.autocast("cpu", enabled=False)          # the gates in float32 like the kernels, under bfloat16 too
     def forward(ctx, x_t, channel_gate, spatial_gate, n_channel, *params):
         _match_threads()
         x = _array(x_t)
@@ -152,6 +154,7 @@ class _FusedCBAM(torch.autograd.Function):
         return torch.from_numpy(y)
 
     @staticmethod
+    @torch.autocast("cpu", enabled=False)
     def backward(ctx, grad_y_t):
         _match_threads()
         x_t, avg_t, max_t, pooled_t, gate_c, gate_s, arg_c, arg_s = ctx.saved_tensors
@@ -178,12 +181,14 @@ class _FusedCBAM(torch.autograd.Function):
 
 
 def cbam(x: torch.Tensor, channel_gate, spatial_gate, channel_params, spatial_params) -> torch.Tensor:
-    """CBAM on activations (B, N, C) (see the module docstring); returns y (B, N, C)."""
+    """CBAM on activations (B, N, C) (see the module docstring); returns y (B, N, C), float32 for bfloat16 x (the
+    kernels compute in float32; under autocast the next layer casts back)."""
     channel_params, spatial_params = list(channel_params), list(spatial_params)
+    if x.dtype == torch.bfloat16:
+        x = x.float()
     return _FusedCBAM.apply(x, channel_gate, spatial_gate, len(channel_params), *channel_params, *spatial_params)
 
 
 def supports(x: torch.Tensor) -> bool:
-    """The kernels run float32 and float64 CPU tensors outside autocast (bfloat16 stays with torch)."""
-    return (x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64)
-            and not torch.is_autocast_enabled("cpu"))
+    """The kernels run CPU tensors of float32 and float64, and bfloat16 ones (autocast) computed in float32."""
+    return x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64, torch.bfloat16)
