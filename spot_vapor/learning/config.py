@@ -149,7 +149,7 @@ class TrainConfig:
     # with the goal not reached at s': contact with a solid), which shows the crashes without the goal arrivals.
     terminal_kind: str = "any"
     # "bfloat16": each update runs under torch.autocast (convolutions and matrix products in bfloat16, weights,
-    # optimizer state and losses in float32). 1.3x faster on this CPU (docs/learning.md, Speed), more on a GPU;
+    # optimizer state and losses in float32). 1.25x faster on this CPU (docs/learning.md, Speed), more on a GPU;
     # a model trained so is scored in float32 like any other. "float32": the default, exact as before.
     precision: str = "float32"
 
