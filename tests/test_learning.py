@@ -138,6 +138,7 @@ def test_the_trunk_runs_phase_split_on_training_batches_with_the_same_features_a
 
 
 def test_the_fused_cbam_kernels_compute_cbam_and_its_gradients():
+    assert cbam_fused.supports(torch.zeros(1, 8, 2, 2))      # on this machine's numba (OpenMP threads) they run
     torch.manual_seed(1)
     block = CBAM(8, 2, 7).double()
     # ReLU'd activations, as in the trunk: exact zeros, which tie for the maxima
@@ -158,6 +159,19 @@ def test_the_fused_cbam_kernels_compute_cbam_and_its_gradients():
         fast = block.forward_split(x32.bfloat16())
         assert fast.dtype == torch.float32
         assert torch.allclose(fast, block.forward_split_torch(x32), rtol=0.02, atol=0.02)
+
+
+def test_the_fused_cbam_kernels_can_be_called_from_several_threads():
+    # each call has its own buffers, and the kernels run one launch at a time (numba's workqueue layer would abort)
+    from concurrent.futures import ThreadPoolExecutor
+    torch.manual_seed(2)
+    block = CBAM(8, 2, 7)
+    x = torch.relu(torch.randn(32, 32, 9, 9)).contiguous(memory_format=torch.channels_last)
+    with torch.no_grad():
+        want = block.forward_split(x)
+        with ThreadPoolExecutor(4) as pool:
+            outs = list(pool.map(lambda _: block.forward_split(x), range(16)))
+    assert all(torch.equal(out, want) for out in outs)
 
 
 def test_maps_of_odd_size_run_at_full_resolution():

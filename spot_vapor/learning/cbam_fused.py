@@ -17,6 +17,9 @@ computed in float32 (the activations cast on the way in): cheaper than the torch
 
 from __future__ import annotations
 
+import functools
+import threading
+
 import numba
 import numpy as np
 import torch
@@ -121,6 +124,11 @@ def _array(t: torch.Tensor) -> np.ndarray:
     return t.detach().contiguous().numpy()
 
 
+# Parallel kernels one at a time: numba's workqueue layer aborts on concurrent launches, and CBAM blocks called
+# from two threads would only compete for the same cores.
+_KERNELS = threading.Lock()
+
+
 def _match_threads():
     """Use as many numba threads as torch does (`train --threads 1` beside another run must stay on one core)."""
     numba.set_num_threads(max(1, min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)))
@@ -134,6 +142,11 @@ class _FusedCBAM(torch.autograd.Function):
     @staticmethod
     @torch.autocast("cpu", enabled=False)          # the gates in float32 like the kernels, under bfloat16 too
     def forward(ctx, x_t, channel_gate, spatial_gate, n_channel, *params):
+        with _KERNELS:
+            return _FusedCBAM._forward(ctx, x_t, channel_gate, spatial_gate, n_channel, params)
+
+    @staticmethod
+    def _forward(ctx, x_t, channel_gate, spatial_gate, n_channel, params):
         _match_threads()
         x = _array(x_t)
         b, n, c = x.shape
@@ -156,6 +169,11 @@ class _FusedCBAM(torch.autograd.Function):
     @staticmethod
     @torch.autocast("cpu", enabled=False)
     def backward(ctx, grad_y_t):
+        with _KERNELS:
+            return _FusedCBAM._backward(ctx, grad_y_t)
+
+    @staticmethod
+    def _backward(ctx, grad_y_t):
         _match_threads()
         x_t, avg_t, max_t, pooled_t, gate_c, gate_s, arg_c, arg_s = ctx.saved_tensors
         channel_gate, spatial_gate = ctx.gates
@@ -189,6 +207,18 @@ def cbam(x: torch.Tensor, channel_gate, spatial_gate, channel_params, spatial_pa
     return _FusedCBAM.apply(x, channel_gate, spatial_gate, len(channel_params), *channel_params, *spatial_params)
 
 
+@functools.lru_cache(maxsize=None)
+def _threads_share_torchs_pool() -> bool:
+    """Whether numba runs its parallel loops on the OpenMP runtime (the layer it picks here, as torch's threads do).
+    Only then are the kernels faster than the torch operations: with numba's own workqueue threads the two pools
+    fight over the cores (a whole update 290 -> 323 ms, against 283 -> 224 ms on OpenMP)."""
+    probe = np.zeros((1, 1, 1), np.float32)
+    _channel_pool(probe, np.empty((1, 1), np.float32), np.empty((1, 1), np.float32), np.empty((1, 1), np.int64))
+    return numba.threading_layer() == "omp"
+
+
 def supports(x: torch.Tensor) -> bool:
-    """The kernels run CPU tensors of float32 and float64, and bfloat16 ones (autocast) computed in float32."""
-    return x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64, torch.bfloat16)
+    """The kernels run CPU tensors of float32 and float64, and bfloat16 ones (autocast) computed in float32, where
+    numba's threads are OpenMP's."""
+    return (x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64, torch.bfloat16)
+            and _threads_share_torchs_pool())
