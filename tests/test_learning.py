@@ -161,6 +161,15 @@ def test_the_fused_cbam_kernels_compute_cbam_and_its_gradients():
         assert torch.allclose(fast, block.forward_split_torch(x32), rtol=0.02, atol=0.02)
 
 
+def test_the_fused_cbam_backward_leaves_frozen_parameters_alone():
+    block = CBAM(8, 2, 7)
+    block.spatial.conv.requires_grad_(False)
+    x = torch.relu(torch.randn(4, 32, 5, 5)).contiguous(memory_format=torch.channels_last).requires_grad_(True)
+    block.forward_split(x).sum().backward()
+    assert block.spatial.conv.weight.grad is None and block.channel.mlp[0].weight.grad is not None
+    assert x.grad is not None and x.grad.shape == x.shape
+
+
 def test_the_fused_cbam_kernels_can_be_called_from_several_threads():
     # each call has its own buffers, and the kernels run one launch at a time (numba's workqueue layer would abort)
     from concurrent.futures import ThreadPoolExecutor

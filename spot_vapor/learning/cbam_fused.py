@@ -129,6 +129,14 @@ def _array(t: torch.Tensor) -> np.ndarray:
 _KERNELS = threading.Lock()
 
 
+def _grad(output, inputs, params, grad_output) -> list:
+    """d output / d (inputs + params) against grad_output; None for parameters that do not require gradients."""
+    wanted = [p for p in params if p.requires_grad]
+    grads = iter(torch.autograd.grad(output, inputs + wanted, grad_output))
+    in_grads = [next(grads) for _ in inputs]
+    return in_grads + [next(grads) if p.requires_grad else None for p in params]
+
+
 def _match_threads():
     """Use as many numba threads as torch does (`train --threads 1` beside another run must stay on one core)."""
     numba.set_num_threads(max(1, min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)))
@@ -184,15 +192,14 @@ class _FusedCBAM(torch.autograd.Function):
         _gate_gradients(grad_y, x, g_c, g_s, grad_s, grad_c)
         with torch.enable_grad():                  # the spatial gate, re-run to differentiate it
             pooled_leaf = pooled_t.detach().requires_grad_(True)
-            grads = torch.autograd.grad(spatial_gate(pooled_leaf), [pooled_leaf] + spatial_params,
-                                        torch.from_numpy(grad_s))
-        grad_pooled, grad_spatial = _array(grads[0]), list(grads[1:])
+            grads = _grad(spatial_gate(pooled_leaf), [pooled_leaf], spatial_params, torch.from_numpy(grad_s))
+        grad_pooled, grad_spatial = _array(grads[0]), grads[1:]
         _add_pool_gradient_to_gate(x, grad_pooled, _array(arg_s), grad_c)
         with torch.enable_grad():                  # the channel gate, likewise
             avg_leaf, max_leaf = avg_t.detach().requires_grad_(True), max_t.detach().requires_grad_(True)
-            grads = torch.autograd.grad(channel_gate(avg_leaf, max_leaf), [avg_leaf, max_leaf] + channel_params,
-                                        torch.from_numpy(grad_c))
-        grad_avg, grad_max, grad_channel = _array(grads[0]), _array(grads[1]), list(grads[2:])
+            grads = _grad(channel_gate(avg_leaf, max_leaf), [avg_leaf, max_leaf], channel_params,
+                          torch.from_numpy(grad_c))
+        grad_avg, grad_max, grad_channel = _array(grads[0]), _array(grads[1]), grads[2:]
         grad_x = np.empty_like(x)
         _input_gradient(grad_y, g_c, g_s, grad_pooled, _array(arg_s), grad_avg, grad_max, _array(arg_c), grad_x)
         return (torch.from_numpy(grad_x), None, None, None, *grad_channel, *grad_spatial)
