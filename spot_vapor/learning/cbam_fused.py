@@ -162,12 +162,13 @@ class _FusedCBAM(torch.autograd.Function):
         _channel_pool(x, avg, mx, arg_c)
         avg_t, max_t = torch.from_numpy(avg), torch.from_numpy(mx)
         gate_c = channel_gate(avg_t, max_t).contiguous()
+        g_c = _array(gate_c)
         pooled, arg_s = np.empty((b, n, 2), x.dtype), np.empty((b, n), np.int64)
-        _pixel_pool(x, _array(gate_c), pooled, arg_s)
+        _pixel_pool(x, g_c, pooled, arg_s)
         pooled_t = torch.from_numpy(pooled)
         gate_s = spatial_gate(pooled_t).contiguous()
         y = np.empty_like(x)
-        _apply_gates(x, _array(gate_c), _array(gate_s), y)
+        _apply_gates(x, g_c, _array(gate_s), y)
         ctx.save_for_backward(x_t, avg_t, max_t, pooled_t, gate_c, gate_s, torch.from_numpy(arg_c),
                               torch.from_numpy(arg_s))
         ctx.gates = (channel_gate, spatial_gate)
@@ -186,7 +187,7 @@ class _FusedCBAM(torch.autograd.Function):
         x_t, avg_t, max_t, pooled_t, gate_c, gate_s, arg_c, arg_s = ctx.saved_tensors
         channel_gate, spatial_gate = ctx.gates
         channel_params, spatial_params = ctx.params
-        x, grad_y, g_c, g_s = _array(x_t), _array(grad_y_t), _array(gate_c), _array(gate_s)
+        x, grad_y, g_c, g_s, arg_pixel = (_array(t) for t in (x_t, grad_y_t, gate_c, gate_s, arg_s))
         b, n, c = x.shape
         grad_s, grad_c = np.empty((b, n), x.dtype), np.empty((b, c), x.dtype)
         _gate_gradients(grad_y, x, g_c, g_s, grad_s, grad_c)
@@ -194,14 +195,14 @@ class _FusedCBAM(torch.autograd.Function):
             pooled_leaf = pooled_t.detach().requires_grad_(True)
             grads = _grad(spatial_gate(pooled_leaf), [pooled_leaf], spatial_params, torch.from_numpy(grad_s))
         grad_pooled, grad_spatial = _array(grads[0]), grads[1:]
-        _add_pool_gradient_to_gate(x, grad_pooled, _array(arg_s), grad_c)
+        _add_pool_gradient_to_gate(x, grad_pooled, arg_pixel, grad_c)
         with torch.enable_grad():                  # the channel gate, likewise
             avg_leaf, max_leaf = avg_t.detach().requires_grad_(True), max_t.detach().requires_grad_(True)
             grads = _grad(channel_gate(avg_leaf, max_leaf), [avg_leaf, max_leaf], channel_params,
                           torch.from_numpy(grad_c))
         grad_avg, grad_max, grad_channel = _array(grads[0]), _array(grads[1]), grads[2:]
         grad_x = np.empty_like(x)
-        _input_gradient(grad_y, g_c, g_s, grad_pooled, _array(arg_s), grad_avg, grad_max, _array(arg_c), grad_x)
+        _input_gradient(grad_y, g_c, g_s, grad_pooled, arg_pixel, grad_avg, grad_max, _array(arg_c), grad_x)
         return (torch.from_numpy(grad_x), None, None, None, *grad_channel, *grad_spatial)
 
 

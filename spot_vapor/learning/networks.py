@@ -147,17 +147,16 @@ class CBAM(nn.Module):
         CQL-SAC update in float32, 1.25x under bfloat16), else the torch operations (forward_split_torch)."""
         if not cbam_fused.supports(x):
             return self.forward_split_torch(x)
-        b, c4, h, w = x.shape
-        pixels = h * w * phase_split.PHASES
+        view = phase_split.phases(x)                                            # (B, h, w, 4, C)
+        b, h, w, q, c = view.shape
 
         def spatial_gate(pooled):                  # (B, N, 2), N in the split memory order -> (B, N)
-            split_pooled = pooled.reshape(b, h, w, 2 * phase_split.PHASES).permute(0, 3, 1, 2)
-            return self.spatial.gate_split(split_pooled).permute(0, 2, 3, 1).reshape(b, pixels)
+            gate = self.spatial.gate_split(phase_split.unphases(pooled.view(b, h, w, q, 2)))
+            return phase_split.phases(gate).reshape(b, h * w * q)
 
-        activations = x.permute(0, 2, 3, 1).reshape(b, pixels, c4 // phase_split.PHASES)    # (B, N, C)
-        y = cbam_fused.cbam(activations, self.channel.gate, spatial_gate, self.channel.parameters(),
-                            self.spatial.parameters())
-        return y.view(b, h, w, c4).permute(0, 3, 1, 2)
+        y = cbam_fused.cbam(view.reshape(b, h * w * q, c), self.channel.gate, spatial_gate,
+                            self.channel.parameters(), self.spatial.parameters())
+        return phase_split.unphases(y.view(b, h, w, q, c))
 
     def forward_split_torch(self, x: torch.Tensor) -> torch.Tensor:
         return self.spatial.forward_split(self.channel.forward_split(x))
