@@ -127,7 +127,7 @@ learning:
     device: cpu                  # cpu | cuda
     terminal_fraction: 0.0       # share of each batch drawn from terminal transitions (docs/learning.md)
     terminal_kind: any           # ... any of them, or only those ending in a collision (collision)
-    precision: float32           # float32 | bfloat16 (autocast, 1.25x faster here; docs/learning.md)
+    precision: float32           # float32 | bfloat16 (autocast: 1.25x faster with AVX-512, 10x slower on AVX2 only; docs/learning.md)
   # Data collection in simulation (`spot-vapor collect`), see docs/data.md.
   collect:
     command_rate_hz: 10          # one command and one log record per tick

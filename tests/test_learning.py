@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import warnings
 from types import SimpleNamespace
 
 import numpy as np
@@ -19,7 +20,8 @@ from spot_vapor.learning.config import LearningConfig, NetworkConfig, TrainConfi
 from spot_vapor.learning.dataset import DATASET_FORMAT, Batch, OfflineDataset, save_dataset
 from spot_vapor.learning.model_file import load_model_file
 from spot_vapor.learning.networks import CBAM, SPLIT_MIN_BATCH, TwinCritic, Variant, conv_trunk_output_size
-from spot_vapor.learning.trainer import make_algorithm, train
+from spot_vapor.learning import trainer
+from spot_vapor.learning.trainer import PrecisionWarning, make_algorithm, train
 
 torch.set_num_threads(1)
 
@@ -257,6 +259,28 @@ def test_bfloat16_training_learns_the_same_and_resumes_only_in_bfloat16(tmp_path
     with pytest.raises(CheckpointError, match=r"learning\.train\.precision"):
         train(dataset, "toy", tmp_path / "bfloat16", "bc", "none", tiny_learning(), seed=0, updates=300,
               resume=True, progress=False, plot=False)
+
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_bfloat16_on_a_cpu_without_bfloat16_kernels_warns_and_still_trains(tmp_path, monkeypatch, native):
+    """On an AVX2-only CPU oneDNN has no bfloat16 kernels and mixed precision runs about 10x slower than float32:
+    train says so (naming the key and the way out) and still trains; with the kernels it says nothing."""
+    monkeypatch.setattr(trainer, "cpu_has_bfloat16_kernels", lambda: native)
+    learning = tiny_learning()
+    learning.train = dataclasses.replace(learning.train, updates=2, checkpoint_every=2, log_every=1,
+                                         precision="bfloat16")
+    dataset = ToyDataset(lambda rng, b: BEST + 0.05 * rng.standard_normal((b, 3)))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = train(dataset, "toy", tmp_path, "bc", "none", learning, seed=0, progress=False, plot=False)
+    ours = [w for w in caught if issubclass(w.category, PrecisionWarning)]
+    if native:
+        assert not ours
+    else:
+        assert len(ours) == 1
+        assert "learning.train.precision" in str(ours[0].message) and "float32" in str(ours[0].message)
+    assert result.updates == 2 and (tmp_path / "model.pt").is_file()
 
 
 def _weights(path):

@@ -5,7 +5,9 @@ per state), ``cql_updates_per_s_reencode`` (the same update re-running the encod
 as the official code did) and their ratio, from the same run; ``cql_updates_per_s_plain_trunk`` (the conv trunk as
 plain torch layers at full resolution: no phase split, no fused CBAM; networks.MapEncoder) and
 ``cql_trunk_speedup``;
-``cql_bfloat16_updates_per_s`` (the update under bfloat16 autocast, `train --precision bfloat16`); per-ablation
+``cql_bfloat16_updates_per_s`` (the update under bfloat16 autocast, `train --precision bfloat16`) and
+``cpu_bfloat16_kernels`` (whether oneDNN has native bfloat16 kernels here; without them, on AVX2-only CPUs, the
+bfloat16 update is about 10x slower than float32 and `train` warns); per-ablation
 rates; ``iql_updates_per_s`` and ``bc_updates_per_s``; and ``score_vapor_256_ms`` /
 ``score_vapor_256_reencode_ms``: the vapor scorer alone over 256 candidates on one thread (the whole-tick
 figures are ``tick_vapor_ms`` in `spot-vapor bench tick`). The batch is synthetic (random maps): speed does not
@@ -22,7 +24,7 @@ import torch
 from spot_vapor.config import load_config
 from spot_vapor.learning.dataset import Batch, default_action_scale
 from spot_vapor.learning.networks import ActionFrame, MapEncoder
-from spot_vapor.learning.trainer import make_algorithm
+from spot_vapor.learning.trainer import cpu_has_bfloat16_kernels, make_algorithm
 
 BATCH_SIZE = 256
 THREADS = 2
@@ -106,6 +108,7 @@ def run(quick: bool = False) -> dict:
     result["cql_reencode_slowdown"] = result["cql_updates_per_s"] / result["cql_updates_per_s_reencode"]
     bf16 = make_algorithm("cql-sac", "none", n, learning, frame=frame)
     result["cql_bfloat16_updates_per_s"] = updates_per_s(bf16, batch, repeats, bfloat16=True)
+    result["cpu_bfloat16_kernels"] = cpu_has_bfloat16_kernels()     # without them bfloat16 is the slower one
     result.update(score_speed(config, 20 if quick else 200))
     torch.set_num_threads(THREADS)
     if not quick:

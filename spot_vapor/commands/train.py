@@ -22,7 +22,8 @@ def add_arguments(parser):
     parser.add_argument("--device", default=None, help="cpu, cuda or cuda:N (default: config)")
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: config, 2)")
     parser.add_argument("--precision", default=None, choices=PRECISIONS,
-                        help="bfloat16: mixed-precision updates, 1.25x faster on this CPU (default: config, float32)")
+                        help="bfloat16: mixed-precision updates, 1.25x faster on a CPU with AVX-512 (oneDNN bfloat16 "
+                             "kernels), 10x slower on one without: warned (default: config, float32)")
     parser.add_argument("--config", default=None, help="configuration YAML (default: configs/default.yaml)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 

@@ -39,6 +39,19 @@ CURVES_NAME = "curves.png"
 MODEL_NAME = "model.pt"
 
 
+class PrecisionWarning(UserWarning):
+    """The requested precision runs, but much slower than float32 on this machine."""
+
+
+def cpu_has_bfloat16_kernels() -> bool:
+    """Whether oneDNN has native bfloat16 kernels on this CPU (AVX-512 or newer); without them bfloat16 autocast
+    works but its convolutions fall back to reference code."""
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):     # a torch without oneDNN: assume not
+        return False
+
+
 def make_algorithm(algo: str, ablation: str, map_size: int, learning: LearningConfig, device="cpu",
                    seed: int = 0, reencode_per_action: bool = False, frame: ActionFrame | None = None) -> Algorithm:
     """Build a freshly initialised algorithm; network weights are drawn from torch's global RNG seeded here.
@@ -138,6 +151,12 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
     if device.type == "cuda" and not torch.cuda.is_available():
         raise CheckpointError("--device", "", "CUDA requested but torch sees no GPU")
     torch.set_num_threads(int(threads or cfg.threads))
+    if cfg.precision == "bfloat16" and device.type == "cpu" and not cpu_has_bfloat16_kernels():
+        warnings.warn(
+            "learning.train.precision bfloat16: this CPU has no native bfloat16 kernels (oneDNN reports none: "
+            "AVX2 without AVX-512), so bfloat16 convolutions run on slow reference code - measured 10x slower than "
+            "float32 on such a CPU (`spot-vapor bench train`: cql_bfloat16_updates_per_s). Use --precision float32 "
+            "here.", PrecisionWarning, stacklevel=2)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     ckpt_path, metrics_path = out / CHECKPOINT_NAME, out / METRICS_NAME
