@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from spot_vapor.config import ConfigError
-from spot_vapor.learning import cbam_fused, phase_split
+from spot_vapor.learning import cbam_fused, cbam_inference, phase_split
 from spot_vapor.learning.checkpoint import CheckpointError, load_checkpoint
 from spot_vapor.learning.config import LearningConfig, NetworkConfig, TrainConfig
 from spot_vapor.learning.dataset import DATASET_FORMAT, Batch, OfflineDataset, save_dataset
@@ -170,6 +170,57 @@ def test_the_fused_cbam_backward_leaves_frozen_parameters_alone():
     block.forward_split(x).sum().backward()
     assert block.spatial.conv.weight.grad is None and block.channel.mlp[0].weight.grad is not None
     assert x.grad is not None and x.grad.shape == x.shape
+
+
+
+@pytest.mark.parametrize("channels, reduction, kernel, size, batch", [(8, 2, 7, 38, 1), (8, 2, 7, 34, 3),
+                                                                     (6, 3, 3, 9, 2), (4, 1, 5, 11, 1)])
+def test_cbam_without_autograd_is_one_kernel_computing_the_same_block(channels, reduction, kernel, size, batch,
+                                                                      monkeypatch):
+    """The planner's tick (no autograd): CBAM runs as the cbam_inference kernel, and gives what the torch
+    operations give, in float32, for channels-last and plain activations; with autograd it stays torch."""
+    torch.manual_seed(2)
+    block = CBAM(channels, reduction, kernel).to(memory_format=torch.channels_last)
+    calls = []
+    kernel_cbam = cbam_inference.cbam
+    monkeypatch.setattr(cbam_inference, "cbam", lambda x, b: calls.append(x.shape) or kernel_cbam(x, b))
+    x = torch.relu(torch.randn(batch, channels, size, size))
+    for layout in (torch.channels_last, torch.contiguous_format):
+        x = x.contiguous(memory_format=layout)
+        with torch.inference_mode():
+            fast, reference = block(x), block.forward_torch(x)
+        assert fast.shape == reference.shape and fast.dtype == torch.float32
+        torch.testing.assert_close(fast, reference, rtol=1e-5, atol=1e-6)
+    assert len(calls) == 2
+    with torch.no_grad():
+        block(x)
+    assert len(calls) == 3
+    y = block(x.requires_grad_(True))                # autograd: the torch operations
+    assert len(calls) == 3 and y.requires_grad
+
+
+def test_cbam_kernel_sees_the_blocks_current_weights():
+    """The kernel reads numpy views of the parameters, made once per block: an optimizer step or load_state_dict
+    (in place) and new parameter tensors must all show in its output."""
+    torch.manual_seed(3)
+    block = CBAM(8, 2, 7)
+    x = torch.relu(torch.randn(1, 8, 12, 12))
+
+    def agrees():
+        with torch.no_grad():
+            return torch.allclose(block(x), block.forward_torch(x), rtol=1e-5, atol=1e-6)
+
+    assert agrees()
+    optimizer = torch.optim.SGD(block.parameters(), lr=0.5)
+    block.forward_torch(x).pow(2).sum().backward()
+    optimizer.step()                                                   # in place
+    assert agrees()
+    other = CBAM(8, 2, 7)
+    block.load_state_dict(other.state_dict())                          # in place
+    assert agrees()
+    block.spatial.conv.bias = torch.nn.Parameter(torch.tensor([3.0]))  # a new tensor
+    block.channel.mlp[0].weight = torch.nn.Parameter(torch.randn(4, 8))
+    assert agrees()
 
 
 def test_the_fused_cbam_kernels_can_be_called_from_several_threads():

@@ -37,7 +37,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from spot_vapor.learning import cbam_fused, phase_split
+from spot_vapor.learning import cbam_fused, cbam_inference, phase_split
 from spot_vapor.learning.config import ABLATIONS, NetworkConfig
 
 MAP_CHANNELS = 3          # intensity, height, goal
@@ -138,8 +138,16 @@ class CBAM(nn.Module):
         super().__init__()
         self.channel = ChannelAttention(channels, reduction)
         self.spatial = SpatialAttention(kernel)
+        cbam_inference.compile_kernel()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        # Without autograd (the planner's tick) the block is one numba kernel (cbam_inference.py): 310 -> 70 us
+        # at batch 1. forward_torch is the definition, and what autograd differentiates.
+        if cbam_inference.supports(x, self):
+            return cbam_inference.cbam(x, self)
+        return self.forward_torch(x)
+
+    def forward_torch(self, x: torch.Tensor) -> torch.Tensor:
         return self.spatial(self.channel(x))
 
     def forward_split(self, x: torch.Tensor) -> torch.Tensor:
