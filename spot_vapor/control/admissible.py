@@ -96,14 +96,9 @@ class AdmissibleFilter:
         k_max = int(np.ceil(reach / beta + 0.5)) - 1
         padded = np.pad(grid, k_max)
         xs, ys = cell_centers(padded.shape[0], beta)    # the same centres as the unpadded grid's, shifted by k_max
-        # One search over the traced footprint circles and the footprint now, which come last.
-        points = _footprint_centres(np.ascontiguousarray(xy), np.cos(yaw), np.sin(yaw), self.offsets)
-        overlaps, in_solid = _overlap_at(points, padded, xs, ys, beta, n // 2 + k_max, k_max, reach)
-        circles = len(self.offsets)
-        traced = yaw.shape + (circles,)                                                   # (K, T, C)
-        along = overlaps[:-circles].reshape(traced).max(axis=(1, 2), initial=0.0)
-        now = float(overlaps[-circles:].max())
-        enters = (in_solid[:-circles].reshape(traced) & ~in_solid[-circles:]).any(axis=(1, 2))
+        # One pass over the traced footprint circles, after the footprint now.
+        along, now, enters = _arc_overlaps(np.ascontiguousarray(xy), np.cos(yaw), np.sin(yaw), self.offsets, padded,
+                                           xs, ys, beta, n // 2 + k_max, k_max, reach)
         return np.where(enters, np.inf, along), now
 
     def mask(self, obs, candidates: np.ndarray) -> np.ndarray:
@@ -123,43 +118,59 @@ class AdmissibleFilter:
 
 
 @njit(cache=True, nogil=True)
-def _footprint_centres(xy, cos_yaw, sin_yaw, offsets):
-    """(K T C + C, 2) body-frame centres of the C footprint circles at each of the K x T poses (xy (K, T, 2),
-    cos / sin of yaw (K, T)), in that order, then the C circles now (the pose at the origin)."""
+def _arc_overlaps(xy, cos_yaw, sin_yaw, offsets, padded, xs, ys, beta, centre, k_max, reach):
+    """The footprint's overlaps along K arcs: the C circles (body-x ``offsets``) at the origin (now) and at each of
+    the K x T poses (xy (K, T, 2), cos / sin of yaw (K, T)), each against the solid discs of ``padded`` (cell
+    centres xs, ys; ``centre`` the padded index of the cell whose corner is the body origin, n/2 + k_max).
+
+    Returns (K,) the deepest overlap along each arc (m, >= 0), the deepest now, and (K,) whether a circle's centre
+    enters a solid cell it does not start in (off the map: never). A circle's overlap is reach - the distance to
+    the nearest solid centre among the cells within k_max of its own, where positive. The numpy version built
+    (P, 3, 3) arrays, 1.1 ms a tick for 226 candidates; this one skips the points with no solid cell near (most of
+    them), with identical results."""
     arcs, steps = cos_yaw.shape
-    circles = offsets.shape[0]
-    out = np.zeros((arcs * steps * circles + circles, 2))
-    p = 0
-    for k in range(arcs):
-        for t in range(steps):
+    circles, size = offsets.shape[0], padded.shape[0]
+    near = _near_solid(padded, k_max)
+    start_in_solid = np.zeros(circles, dtype=np.bool_)
+    now = 0.0
+    along = np.zeros(arcs)
+    enters = np.zeros(arcs, dtype=np.bool_)
+    for k in range(-1, arcs):                              # k = -1: the footprint now, at the origin
+        for t in range(steps if k >= 0 else 1):
             for i in range(circles):
-                out[p, 0] = xy[k, t, 0] + offsets[i] * cos_yaw[k, t]
-                out[p, 1] = xy[k, t, 1] + offsets[i] * sin_yaw[k, t]
-                p += 1
-    out[p:, 0] = offsets
-    return out
+                if k < 0:
+                    x, y = offsets[i], 0.0
+                else:
+                    x = xy[k, t, 0] + offsets[i] * cos_yaw[k, t]
+                    y = xy[k, t, 1] + offsets[i] * sin_yaw[k, t]
+                row, col = int(np.floor(x / beta)) + centre, int(np.floor(y / beta)) + centre
+                if not (0 <= row < size and 0 <= col < size) or not near[row, col]:
+                    continue                               # no solid cell within reach
+                nearest = math.inf                         # squared distance to the nearest solid centre
+                for r in range(max(row - k_max, 0), min(row + k_max, size - 1) + 1):
+                    for q in range(max(col - k_max, 0), min(col + k_max, size - 1) + 1):
+                        if padded[r, q]:
+                            nearest = min(nearest, (x - xs[r]) ** 2 + (y - ys[q]) ** 2)
+                overlap = max(reach - math.sqrt(nearest), 0.0)
+                if k < 0:
+                    now = max(now, overlap)
+                    start_in_solid[i] = padded[row, col]
+                else:
+                    along[k] = max(along[k], overlap)
+                    if padded[row, col] and not start_in_solid[i]:
+                        enters[k] = True
+    return along, now, enters
 
 
 @njit(cache=True, nogil=True)
-def _overlap_at(points, padded, xs, ys, beta, centre, k_max, reach):
-    """(P,) overlap (m, >= 0) of a footprint circle centred at each body point (P, 2) with the solid discs of
-    ``padded`` (cell centres xs, ys), and (P,) whether the point lies in a solid cell (off the map: never).
-    ``centre`` is the padded index of the cell whose corner is the body origin (n/2 + k_max). The numpy version
-    of this search built (P, 3, 3) arrays: 1.1 ms a tick for 226 candidates; this one, with identical results,
-    about 0.3 ms."""
+def _near_solid(padded, k_max):
+    """(size, size) bool: a solid cell lies within k_max cells (the cells whose neighbourhood search can find one;
+    elsewhere it is skipped, which is most of an arc's points)."""
     size = padded.shape[0]
-    overlap = np.zeros(points.shape[0])
-    in_solid = np.zeros(points.shape[0], dtype=np.bool_)
-    for p in range(points.shape[0]):
-        x, y = points[p, 0], points[p, 1]
-        row, col = int(np.floor(x / beta)) + centre, int(np.floor(y / beta)) + centre
-        if not (0 <= row < size and 0 <= col < size):
-            continue                       # beyond the padding: no solid cell within reach
-        in_solid[p] = padded[row, col]
-        nearest = math.inf                 # squared distance to the nearest solid centre among the neighbours
-        for r in range(max(row - k_max, 0), min(row + k_max, size - 1) + 1):
-            for q in range(max(col - k_max, 0), min(col + k_max, size - 1) + 1):
-                if padded[r, q]:
-                    nearest = min(nearest, (x - xs[r]) ** 2 + (y - ys[q]) ** 2)
-        overlap[p] = max(reach - math.sqrt(nearest), 0.0)
-    return overlap, in_solid
+    near = np.zeros_like(padded)
+    for r in range(size):
+        for q in range(size):
+            if padded[r, q]:
+                near[max(r - k_max, 0):min(r + k_max, size - 1) + 1,
+                     max(q - k_max, 0):min(q + k_max, size - 1) + 1] = True
+    return near
