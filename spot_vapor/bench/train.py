@@ -4,7 +4,10 @@ Keys: ``cql_updates_per_s`` (the state encoded once per network per batch and br
 per state), ``cql_updates_per_s_reencode`` (the same update re-running the encoder for every (state, action) pair,
 as the official code did) and their ratio, from the same run; ``cql_updates_per_s_plain_trunk`` (the conv trunk as
 plain torch layers at full resolution: no phase split, no fused CBAM; networks.MapEncoder) and
-``cql_trunk_speedup``;
+``cql_trunk_speedup``; ``cql_update_gflop`` (the update's convolutions and matrix products, forward and
+backward, counted by torch's FlopCounterMode), ``sgemm_gflops`` (this machine's float32 matrix-product peak on the
+same threads) and ``cql_updates_per_s_at_sgemm_peak``, their ratio: the rate if every counted FLOP ran at that peak
+and nothing else took time, an upper bound on ``cql_updates_per_s``;
 ``cql_bfloat16_updates_per_s`` (the update under bfloat16 autocast, `train --precision bfloat16`) and
 ``cpu_bfloat16_kernels`` (whether oneDNN has native bfloat16 kernels here; without them, on AVX2-only CPUs, the
 bfloat16 update is about 10x slower than float32 and `train` warns); per-ablation
@@ -55,6 +58,34 @@ def updates_per_s(algo, batch, repeats: int, warmup: int = 2, bfloat16: bool = F
     return 1.0 / float(np.median(times))
 
 
+def update_gflop(algo, batch) -> float:
+    """Floating-point work of one update (GFLOP): the convolutions and matrix products, forward and backward, as
+    torch's FlopCounterMode counts them (elementwise work - CBAM, LayerNorm, ReLU, Adam - is not counted). Needs
+    an algorithm whose trunk is plain torch layers (the fused CBAM's nested autograd is not countable)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    counter = FlopCounterMode(display=False)
+    with counter:
+        algo.update(batch)
+    return counter.get_total_flops() / 1e9
+
+
+def sgemm_gflops(threads: int, size: int = 1024, repeats: int = 10) -> float:
+    """This machine's float32 matrix-product throughput on ``threads`` threads (GFLOP/s, median of size^3
+    products): the ceiling any update's convolutions and matrix products can run at."""
+    torch.set_num_threads(threads)
+    g = torch.Generator().manual_seed(0)
+    a, b = torch.rand((size, size), generator=g), torch.rand((size, size), generator=g)
+    for _ in range(3):
+        a @ b
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        a @ b
+        times.append(time.perf_counter() - t)
+    return 2 * size ** 3 / float(np.median(times)) / 1e9
+
+
 def score_speed(config, repeats: int, candidates: int = 256) -> dict:
     """Median ms of VaporScorer.score (encode once) and score_reencoded over ``candidates`` candidates, 1 thread."""
     from types import SimpleNamespace
@@ -103,6 +134,10 @@ def run(quick: bool = False) -> dict:
                 encoder.phase_split = False
     result["cql_updates_per_s_plain_trunk"] = updates_per_s(plain, batch, repeats)
     result["cql_trunk_speedup"] = result["cql_updates_per_s"] / result["cql_updates_per_s_plain_trunk"]
+    # The ceiling: the update's counted work at this machine's matrix-product peak, with nothing else to do.
+    result["cql_update_gflop"] = update_gflop(plain, batch)
+    result["sgemm_gflops"] = sgemm_gflops(THREADS)
+    result["cql_updates_per_s_at_sgemm_peak"] = result["sgemm_gflops"] / result["cql_update_gflop"]
     reencode = make_algorithm("cql-sac", "none", n, learning, reencode_per_action=True, frame=frame)
     result["cql_updates_per_s_reencode"] = updates_per_s(reencode, batch, 1 if quick else 2, warmup=0 if quick else 1)
     result["cql_reencode_slowdown"] = result["cql_updates_per_s"] / result["cql_updates_per_s_reencode"]
