@@ -163,6 +163,23 @@ def test_the_fused_cbam_kernels_compute_cbam_and_its_gradients():
         assert torch.allclose(fast, block.forward_split_torch(x32), rtol=0.02, atol=0.02)
 
 
+
+def test_the_fused_cbam_folds_in_the_relu_before_it():
+    """relu_input: the block computes CBAM(relu(z)) from the convolution's output z, forward and backward, without
+    the ReLU's own pass (how the trunk calls it)."""
+    torch.manual_seed(4)
+    block = CBAM(8, 2, 7).double()
+    z = torch.randn(5, 32, 9, 9, dtype=torch.float64).contiguous(memory_format=torch.channels_last)
+    z.requires_grad_(True)
+    fused, reference = block.forward_split(z, relu_input=True), block.forward_split_torch(torch.relu(z))
+    assert torch.allclose(fused, reference, rtol=0, atol=1e-13)
+    weights = torch.rand(fused.shape, dtype=torch.float64)
+    inputs = [z] + list(block.parameters())
+    for a, b in zip(torch.autograd.grad((fused * weights).sum(), inputs),
+                    torch.autograd.grad((reference * weights).sum(), inputs)):
+        assert torch.allclose(a, b, rtol=1e-10, atol=1e-12)
+
+
 def test_the_fused_cbam_backward_leaves_frozen_parameters_alone():
     block = CBAM(8, 2, 7)
     block.spatial.conv.requires_grad_(False)

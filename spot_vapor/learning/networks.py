@@ -150,11 +150,12 @@ class CBAM(nn.Module):
     def forward_torch(self, x: torch.Tensor) -> torch.Tensor:
         return self.spatial(self.channel(x))
 
-    def forward_split(self, x: torch.Tensor) -> torch.Tensor:
+    def forward_split(self, x: torch.Tensor, relu_input: bool = False) -> torch.Tensor:
         """CBAM on phase-split maps (B, 4C, h, w): the numba kernels of cbam_fused.py on the CPU (1.2x a whole
-        CQL-SAC update in float32, 1.25x under bfloat16), else the torch operations (forward_split_torch)."""
+        CQL-SAC update in float32, 1.25x under bfloat16), else the torch operations (forward_split_torch).
+        ``relu_input``: CBAM(relu(x)), the ReLU before the block folded into the kernels."""
         if not cbam_fused.supports(x):
-            return self.forward_split_torch(x)
+            return self.forward_split_torch(F.relu(x) if relu_input else x)
         view = phase_split.phases(x)                                            # (B, h, w, 4, C)
         b, h, w, q, c = view.shape
 
@@ -163,7 +164,7 @@ class CBAM(nn.Module):
             return phase_split.phases(gate).reshape(b, h * w * q)
 
         y = cbam_fused.cbam(view.reshape(b, h * w * q, c), self.channel.gate, spatial_gate,
-                            self.channel.parameters(), self.spatial.parameters())
+                            self.channel.parameters(), self.spatial.parameters(), relu_input)
         return phase_split.unphases(y.view(b, h, w, q, c))
 
     def forward_split_torch(self, x: torch.Tensor) -> torch.Tensor:
@@ -279,11 +280,14 @@ class MapEncoder(nn.Module):
         """The same trunk on phase-split maps (phase_split.py), about 1.25x faster for a whole CQL-SAC update at
         batch 256: its convolutions run on 12-32 channels instead of 3-8."""
         x = phase_split.split(self.prepare(maps))
-        for layer in self.layers:
+        layers = list(self.layers)
+        for i, layer in enumerate(layers):
             if isinstance(layer, nn.Conv2d):
                 x = phase_split.conv2d(x, layer)
             elif isinstance(layer, CBAM):
-                x = layer.forward_split(x)
+                x = layer.forward_split(x, relu_input=i > 0 and isinstance(layers[i - 1], nn.ReLU))
+            elif isinstance(layer, nn.ReLU) and i + 1 < len(layers) and isinstance(layers[i + 1], CBAM):
+                continue                # folded into the CBAM kernels: a pass over the activations each way saved
             else:
                 x = layer(x)            # ReLU, Identity, and Flatten after the stride-2 conv (full order again)
         return x
