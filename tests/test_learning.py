@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import subprocess
+import sys
 import warnings
 from types import SimpleNamespace
 
@@ -214,6 +216,25 @@ def test_cbam_without_autograd_is_one_kernel_computing_the_same_block(channels, 
     assert len(calls) == 3
     y = block(x.requires_grad_(True))                # autograd: the torch operations
     assert len(calls) == 3 and y.requires_grad
+
+
+
+def test_building_a_cbam_compiles_its_tick_kernel_for_the_layouts_the_encoder_uses():
+    """The first control tick must not wait about a second for numba: building the block compiled the kernel for
+    a channels-last block (MapEncoder's; its 7 x 7 weight is a strided view) and a plain one. In a fresh
+    interpreter, so that no earlier test has compiled them already."""
+    script = """
+import torch
+from spot_vapor.learning import cbam_inference
+from spot_vapor.learning.networks import CBAM
+channels_last = CBAM(8, 2, 7).to(memory_format=torch.channels_last)
+compiled = set(cbam_inference._cbam.signatures)
+with torch.no_grad():
+    channels_last(torch.rand(1, 8, 10, 10))
+    CBAM(8, 2, 7)(torch.rand(1, 8, 10, 10))
+assert len(compiled) >= 2 and set(cbam_inference._cbam.signatures) == compiled, cbam_inference._cbam.signatures
+"""
+    subprocess.run([sys.executable, "-c", script], check=True, timeout=120)
 
 
 def test_cbam_kernel_sees_the_blocks_current_weights():

@@ -133,8 +133,8 @@ def compile_kernel() -> None:
     if _COMPILED:
         return
     x = np.zeros((1, 2, 2, 2), np.float32)
-    plain = np.zeros((2, 1, 1), np.float32)
-    strided = np.zeros((1, 1, 2), np.float32).transpose(2, 0, 1)
+    plain = np.zeros((2, 2, 2), np.float32)
+    strided = np.zeros((2, 2, 2), np.float32).transpose(0, 2, 1)       # not contiguous, as numba types it
     for conv_w in (plain, strided):
         _cbam(x, np.zeros((1, 2), np.float32), np.zeros(1, np.float32), np.zeros((2, 1), np.float32),
               np.zeros(2, np.float32), conv_w, np.zeros(1, np.float32), np.empty_like(x))
