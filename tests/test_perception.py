@@ -410,3 +410,16 @@ def test_a_sweep_with_twice_the_azimuths_makes_the_same_intensity_map():
     assert raw[1800].sum() == pytest.approx(2 * raw[900].sum(), rel=0.1)   # unscaled: twice the firings, twice the sum
     assert scaled[1800].sum() == pytest.approx(scaled[900].sum(), rel=0.1)
     np.testing.assert_array_equal(scaled[900], raw[900])               # the simulator's own step is the reference
+
+
+def test_bench_figures_name_the_machine_they_were_measured_on(capsys):
+    """`spot-vapor bench` figures are only comparable on one kind of machine: each result says which."""
+    import json
+
+    from spot_vapor.cli import main
+
+    assert main(["bench", "perception", "--quick"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["area"] == "perception" and result["cpu_count"] >= 1
+    assert isinstance(result["cpu_model"], str) and result["cpu_model"] not in ("", "unknown")
+    assert result["costmap_ms"] > 0
