@@ -328,6 +328,7 @@ def test_bc_recovers_the_demonstrated_action_and_it_is_not_zero(loss):
     assert np.abs(action).min() > 0.1
 
 
+@pytest.mark.filterwarnings("ignore::spot_vapor.learning.trainer.PrecisionWarning")   # AVX2-only machines
 def test_bfloat16_training_learns_the_same_and_resumes_only_in_bfloat16(tmp_path):
     """learning.train.precision bfloat16: the updates really run in mixed precision (other weights than float32),
     the model still recovers the demonstrated action, and a float32 resume of its checkpoint is refused."""
