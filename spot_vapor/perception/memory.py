@@ -215,7 +215,7 @@ def _accumulate_scan(points, pose, box, frame, thresholds, steps, bright_low_hit
             dx, dy = x - rx, y - ry
             r = max(math.hypot(dx, dy), 1e-6)
             ux, uy = dx / r, dy / r
-            for step in step_cells:                # stepped in cells: no division per step (1.6x faster)
+            for step in step_cells:                # stepped in cells: no division per step (1.3x faster)
                 shadow_col = np.floor(col_f + step * ux)
                 shadow_row = np.floor(row_f + step * uy)
                 if 0 <= shadow_col < nx and 0 <= shadow_row < ny:
