@@ -165,7 +165,6 @@ def test_the_fused_cbam_kernels_compute_cbam_and_its_gradients():
         assert torch.allclose(fast, block.forward_split_torch(x32), rtol=0.02, atol=0.02)
 
 
-
 def test_the_fused_cbam_folds_in_the_relu_before_it():
     """relu_input: the block computes CBAM(relu(z)) from the convolution's output z, forward and backward, without
     the ReLU's own pass (how the trunk calls it)."""
@@ -189,7 +188,6 @@ def test_the_fused_cbam_backward_leaves_frozen_parameters_alone():
     block.forward_split(x).sum().backward()
     assert block.spatial.conv.weight.grad is None and block.channel.mlp[0].weight.grad is not None
     assert x.grad is not None and x.grad.shape == x.shape
-
 
 
 @pytest.mark.parametrize("channels, reduction, kernel, size, batch", [(8, 2, 7, 38, 1), (8, 2, 7, 34, 3),
@@ -216,7 +214,6 @@ def test_cbam_without_autograd_is_one_kernel_computing_the_same_block(channels, 
     assert len(calls) == 3
     y = block(x.requires_grad_(True))                # autograd: the torch operations
     assert len(calls) == 3 and y.requires_grad
-
 
 
 def test_building_a_cbam_compiles_its_tick_kernel_for_the_layouts_the_encoder_uses():
@@ -349,7 +346,6 @@ def test_bfloat16_training_learns_the_same_and_resumes_only_in_bfloat16(tmp_path
     with pytest.raises(CheckpointError, match=r"learning\.train\.precision"):
         train(dataset, "toy", tmp_path / "bfloat16", "bc", "none", tiny_learning(), seed=0, updates=300,
               resume=True, progress=False, plot=False)
-
 
 
 @pytest.mark.parametrize("native", [True, False])
