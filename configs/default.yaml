@@ -74,9 +74,8 @@ control:                        # docs/control.md
     min_lookahead_m: 1.0        # ... and at least this far
     subgoal_distance_m: 4.0     # a nearer sub-goal moves out on its bearing, as far as in sight, up to this
     replan_period_s: 1.0
-    dense_cost: 10.0            # extra cost per metre through bushes and vines
-    dense_grow_m: 0.5
-    blocked_cost: 60.0          # cost per metre near a solid
+    blocked_cost: 60.0          # cost per metre near a solid (trunks, walls, rocks, the geofence) and where stuck;
+                                # no cost for any kind of vegetation: that is the critic's to judge
     clearance_m: 0.45
     hysteresis: 0.2             # the last route is this much cheaper at the next replan
   recovery:                     # when stuck: mark the spot, back away (control/recovery.py)

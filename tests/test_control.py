@@ -502,7 +502,7 @@ def test_a_robot_pressed_into_vegetation_backs_away_and_marks_the_spot():
     assert res.outcome == "timeout" and res.recoveries >= 1
     memory = perception.memory
     (j, i, _), (fj, fi, _) = memory.frame.index(1.8, 0.0), memory.frame.index(3.0, 0.0)
-    assert memory.dense[j, i] and not memory.dense[fj, fi], "the strip just ahead of the body is remembered"
+    assert memory.stuck[j, i] and not memory.stuck[fj, fi], "the strip just ahead of the body is remembered"
     sent = np.array([s[1:] for s in be.sent])
     backing = sent[np.array(res.modes) == "recovery"]
     assert len(backing) >= 10 and np.all(backing[:, 0] < 0) and np.all(backing[:, 2] == 0)
@@ -511,7 +511,7 @@ def test_a_robot_pressed_into_vegetation_backs_away_and_marks_the_spot():
     assert off.recoveries == 0 and "recovery" not in off.modes
 
 
-def test_planner_methods_follow_the_route_s_subgoal_and_the_paper_s_baselines_the_goal():
+def test_in_the_system_setting_every_method_follows_the_route_and_in_the_local_one_none():
     class GoalSeen:
         name = "goal-seen"
 
@@ -527,19 +527,38 @@ def test_planner_methods_follow_the_route_s_subgoal_and_the_paper_s_baselines_th
             self.goals.append(o.goal_body.copy())
             return np.zeros(3)
 
-    class ClassicalGoalSeen(GoalSeen):
-        follows_route = False           # what the DWA baseline declares
+    lookahead = config().control.route.lookahead_m
+    for setting in ("system", "local"):
+        planner_method, policy = GoalSeen(), PolicyGoalSeen()
+        results = [run_trial(KinematicBackend(), (20.0, 0.0), scorer, config(), time_limit_s=0.5,
+                             handle_signals=False, setting=setting) for scorer in (planner_method, policy)]
+        for scorer, result in zip((planner_method, policy), results):
+            if setting == "system":     # the route's sub-goal, and the route for the plot: robot to goal
+                assert np.hypot(*scorer.goals[0]) == pytest.approx(lookahead, abs=0.3)
+                route = result.route
+                assert len(route) >= 2 and np.hypot(*(route[-1] - [20.0, 0.0])) < 0.3 and np.hypot(*route[0]) < 0.3
+            else:
+                assert scorer.goals[0] == pytest.approx([20.0, 0.0], abs=1e-6)
+                assert len(result.route) == 0
+    with pytest.raises(ValueError, match="setting"):
+        run_trial(KinematicBackend(), (20.0, 0.0), GoalSeen(), config(), handle_signals=False, setting="global")
 
-    planner_method, policy, classical = GoalSeen(), PolicyGoalSeen(), ClassicalGoalSeen()
-    results = [run_trial(KinematicBackend(), (20.0, 0.0), scorer, config(), time_limit_s=0.5, handle_signals=False)
-               for scorer in (planner_method, policy, classical)]
-    route = results[0].route            # the last route, for the plot: from the robot to the goal
-    assert len(route) >= 2 and np.hypot(*(route[-1] - [20.0, 0.0])) < 0.3 and np.hypot(*route[0]) < 0.3
-    assert len(results[1].route) == 0 and len(results[2].route) == 0
-    assert np.hypot(*planner_method.goals[0]) == pytest.approx(config().control.route.lookahead_m, abs=0.3)
-    assert policy.goals[0] == pytest.approx([20.0, 0.0], abs=1e-6)
-    assert classical.goals[0] == pytest.approx([20.0, 0.0], abs=1e-6)
-    assert make_scorer("dwa", config()).follows_route is False
+
+def test_no_planner_method_leaves_the_geofence_even_for_a_goal_beyond_it():
+    """A goal 20 m ahead, the fence 4 m ahead of the start: the planner stops short of the fence in both settings,
+    where without the fence it walks on."""
+    from spot_vapor.perception.geofence import Geofence
+
+    fence = Geofence(np.array([[-3.0, -3.0], [4.0, -3.0], [4.0, 3.0], [-3.0, 3.0]]))
+    for setting in ("system", "local"):
+        be = KinematicBackend()
+        res = run_trial(be, (20.0, 0.0), make_scorer("goal", config()), config(), handle_signals=False,
+                        time_limit_s=12.0, setting=setting, geofence=fence)
+        assert res.outcome == "timeout" and res.trajectory[:, 0].max() < 4.0 - 0.3
+        assert res.trajectory[:, 0].max() > 2.0, "it went as far as it could"
+    free = run_trial(KinematicBackend(), (20.0, 0.0), make_scorer("goal", config()), config(), handle_signals=False,
+                     time_limit_s=12.0)
+    assert free.trajectory[:, 0].max() > 6.0
 
 
 def test_loop_policy_action_is_clipped_to_limits_not_window():

@@ -9,7 +9,7 @@ import pytest
 
 from spot_vapor.config import Config, from_dict
 from spot_vapor.control.config import RouteConfig
-from spot_vapor.control.route import RoutePlanner, route_cost
+from spot_vapor.control.route import RoutePlanner, blocked_cells, route_cost
 from spot_vapor.control.window import Planner
 from spot_vapor.driver.types import NUM_JOINTS, RobotState, Scan
 from spot_vapor.perception.config import MemoryConfig, RobotBoxConfig
@@ -122,13 +122,14 @@ def test_admissible_velocities_avoid_a_remembered_branch():
 
 
 class FakeMemory:
-    """A memory whose solid and dense grids a test draws directly (in TerrainMemory's frame)."""
+    """A memory whose solid, dense and stuck grids a test draws directly (in TerrainMemory's frame)."""
 
     def __init__(self, start=(0.0, 0.0), goal=(18.0, 0.0)):
         real = memory(start, goal)
         self.frame = real.frame
         self.solid = np.zeros((real.frame.ny, real.frame.nx), bool)
         self.dense = np.zeros_like(self.solid)
+        self.stuck = np.zeros_like(self.solid)
 
     def fill(self, grid, x0, x1, y0, y1):
         f = self.frame
@@ -136,11 +137,12 @@ class FakeMemory:
         grid[np.ix_((ys >= y0) & (ys <= y1), (xs >= x0) & (xs <= x1))] = True
 
 
-def u_thicket(m: FakeMemory):
-    """Scenario 2's shape: a U of bush open towards the start."""
-    m.fill(m.dense, 9, 13, -4.5, 4.5)
-    m.fill(m.dense, 5, 9, 2.5, 4.5)
-    m.fill(m.dense, 5, 9, -4.5, -2.5)
+def u_walls(m: FakeMemory, grid=None):
+    """A U of rock walls open towards the start (scenario 2's shape, in solids)."""
+    grid = m.solid if grid is None else grid
+    m.fill(grid, 9, 13, -4.5, 4.5)
+    m.fill(grid, 5, 9, 2.5, 4.5)
+    m.fill(grid, 5, 9, -4.5, -2.5)
 
 
 def test_on_open_ground_the_subgoal_lies_on_the_straight_line_at_the_lookahead():
@@ -151,14 +153,16 @@ def test_on_open_ground_the_subgoal_lies_on_the_straight_line_at_the_lookahead()
 
 def test_the_route_leads_out_of_and_around_a_dead_end():
     planner, m = RoutePlanner(RouteConfig()), FakeMemory()
-    u_thicket(m)
+    u_walls(m)
     sx, sy = planner.subgoal(m, 7.0, 0.0, (18.0, 0.0), now_s=0.0)     # inside the U's mouth
     assert sx < 7.0 and abs(sy) > 1.0, f"sub-goal ({sx:.1f}, {sy:.1f}) must lead back out and sideways"
     assert np.all(np.abs(planner.path[(planner.path[:, 0] > 9.5) & (planner.path[:, 0] < 12.5), 1]) > 4.5), \
-        "the route must pass the thicket's end, not cross it"
+        "the route must pass the walls' end, not cross them"
 
 
-def test_the_route_keeps_clear_of_a_tree_and_prefers_grass_to_bush():
+def test_the_route_keeps_clear_of_a_tree_and_leaves_bushes_to_the_critic():
+    """Vegetation has no cost in the route: a bush band is crossed on the straight line, and a dead end of bushes
+    is no dead end to it. Whether to push through is the critic's decision."""
     planner, m = RoutePlanner(RouteConfig()), FakeMemory()
     m.fill(m.solid, 4.0, 4.3, -0.3, 0.3)             # a trunk on the straight line
     m.fill(m.dense, 8.0, 10.0, -6.0, 1.0)            # a bush band, open above y = 1
@@ -167,14 +171,27 @@ def test_the_route_keeps_clear_of_a_tree_and_prefers_grass_to_bush():
     near_tree = np.hypot(path[:, 0] - 4.15, path[:, 1]).min()
     assert near_tree >= 0.5
     crossing = path[(path[:, 0] > 8.2) & (path[:, 0] < 9.8)]
-    assert len(crossing) and np.all(crossing[:, 1] > 1.0)
+    assert len(crossing) and np.all(np.abs(crossing[:, 1]) < 0.6), "straight through the bushes"
+    thicket = FakeMemory()
+    u_walls(thicket, thicket.dense)
+    planner = RoutePlanner(RouteConfig())
+    sx, sy = planner.subgoal(thicket, 7.0, 0.0, (18.0, 0.0), now_s=0.0)
+    assert sx > 7.0 and abs(sy) < 0.5, "a U of bushes is crossed, not gone round"
+
+
+def test_the_route_avoids_where_the_run_got_stuck():
+    planner, m = RoutePlanner(RouteConfig()), FakeMemory()
+    m.fill(m.stuck, 3.0, 3.6, -0.6, 0.6)             # recovery marked the strip ahead of where it pushed
+    planner.subgoal(m, 0.0, 0.0, (18.0, 0.0), now_s=0.0)
+    j, i, _ = m.frame.index(planner.path[:, 0], planner.path[:, 1])
+    assert not m.stuck[j, i].any() and np.abs(planner.path[:, 1]).max() > 0.6, "round the marked strip"
 
 
 def test_a_route_that_becomes_slightly_longer_is_kept_rather_than_switching_sides():
     def thicket(wider_side):        # the U, half a metre wider on one side: that way round is a little longer
         m = FakeMemory()
-        u_thicket(m)
-        m.fill(m.dense, 5, 13, 4.5, 5.0) if wider_side > 0 else m.fill(m.dense, 5, 13, -5.0, -4.5)
+        u_walls(m)
+        m.fill(m.solid, 5, 13, 4.5, 5.0) if wider_side > 0 else m.fill(m.solid, 5, 13, -5.0, -4.5)
         return m
 
     planner = RoutePlanner(RouteConfig(replan_period_s=0.5))
@@ -205,11 +222,11 @@ def test_a_goal_behind_a_trunk_close_by_is_not_the_subgoal():
 
 
 def test_a_near_subgoal_moves_out_on_its_bearing_while_it_stays_in_sight():
-    """Round a bush's corner the in-sight carrot can be 1 m off; the critic gets a point 4 m out on the same
+    """Round a wall's corner the in-sight carrot can be 1 m off; the critic gets a point 4 m out on the same
     bearing, or as far as it stays in sight."""
     def memory_with_bush():
         m = FakeMemory()
-        m.fill(m.dense, 3.0, 6.0, -3.0, 0.8)            # a bush block just ahead, open above y = 0.8
+        m.fill(m.solid, 3.0, 6.0, -3.0, 0.3)            # a block of rock just ahead, open above y = 0.3
         return m
 
     plain = RoutePlanner(RouteConfig(subgoal_distance_m=0.0))
@@ -238,14 +255,15 @@ def test_stuck_detector_judges_displacement_against_the_command():
     assert all(results["spinning"][30:])
 
 
-def test_route_cost_blocks_near_solids_and_charges_bushes():
+def test_route_cost_blocks_near_solids_and_where_stuck_only():
     cfg = RouteConfig()
-    solid, dense = np.zeros((20, 20), bool), np.zeros((20, 20), bool)
+    solid, stuck = np.zeros((20, 20), bool), np.zeros((20, 20), bool)
     solid[10, 10] = True
-    dense[2, 2] = True
-    cost = route_cost(solid, dense, BETA, cfg)
+    stuck[2, 2] = True
+    cost = route_cost(blocked_cells(solid, stuck, BETA, cfg), cfg)
     assert cost[10, 11] == cfg.blocked_cost and cost[10, 12] == 1.0        # 0.25 m blocked, 0.5 m free
-    assert cost[2, 2] == cost[2, 4] == 1.0 + cfg.dense_cost and cost[2, 5] == 1.0   # grown by 0.5 m
+    assert cost[2, 2] == cfg.blocked_cost and cost[2, 3] == 1.0
+    assert set(np.unique(cost)) == {1.0, cfg.blocked_cost}
 
 
 # ------------------------------------------------------------------------------------------------ in the simulator
@@ -274,14 +292,16 @@ def walk(world_name, seconds, vx):
     return world, st, perception
 
 
-def test_in_scenario2_the_route_leads_out_of_the_thicket_s_mouth():
+def test_in_scenario2_the_route_leaves_the_thicket_to_the_critic():
+    """The memory sees the U of bushes as dense, not solid; the route prices no vegetation, so it leads on through
+    the thicket, and going through or round is the critic's decision."""
     world, st, perception = walk("scenario2", 10.0, 0.6)         # into the U's mouth, x ~ 6 m
     assert 5.0 < st.x < 7.0 and abs(st.y) < 0.5
+    memory = perception.memory
+    assert memory.dense.sum() > 10 * memory.solid.sum(), "the bushes are seen, as dense, not solid"
     planner = RoutePlanner(RouteConfig())
-    sx, sy = planner.subgoal(perception.memory, st.x, st.y, (world.goal.x, world.goal.y), now_s=0.0)
-    assert sx < st.x and abs(sy) > 1.5, f"sub-goal ({sx:.1f}, {sy:.1f}) must lead back out and round"
-    far_side = planner.path[planner.path[:, 0] > 10.0]
-    assert np.all(np.abs(far_side[far_side[:, 0] < 12.5, 1]) > 4.5), "round the thicket's end, not through it"
+    sx, sy = planner.subgoal(memory, st.x, st.y, (world.goal.x, world.goal.y), now_s=0.0)
+    assert sx > st.x + 2.0, f"sub-goal ({sx:.1f}, {sy:.1f}) leads on towards the goal"
 
 
 def test_in_scenario4_the_memory_s_solids_are_the_branches_and_trunks():

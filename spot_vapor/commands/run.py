@@ -2,7 +2,7 @@
 
 Prints a readable outcome, or one JSON object with ``--json`` (keys: outcome, time_s, path_length_m,
 normalized_path_length, mean_current_a, mode_switches, message, scorer, ticks, safety_stops, scorer_ms, tick_ms,
-goal_xy, start_xy, final_goal_distance_m, log_path, plot_path, backend, world, seed).
+goal_xy, start_xy, final_goal_distance_m, log_path, plot_path, backend, world, seed, setting).
 
 Exit code: 0 when the goal was reached; 1 for any other outcome (collision, entrapped, timeout, out_of_bounds,
 error); 130 when stopped by Ctrl-C / SIGTERM; 2 for a bad config, world or model file.
@@ -32,6 +32,17 @@ def add_arguments(parser):
     parser.add_argument("--config", default=None, help="configuration YAML (default configs/default.yaml)")
     parser.add_argument("--time-limit", type=float, default=None, metavar="S",
                         help="override the world's (or, without a world, control.time_limit_s) time limit")
+    add_setting_argument(parser)
+    parser.add_argument("--geofence", metavar="FILE", default=None,
+                        help="the site's boundary, a polygon relative to the start pose (docs/control.md); solid to "
+                             "the planner. Default: a world's bounds, none on a robot without a world")
+
+
+def add_setting_argument(parser) -> None:
+    """--setting, shared with `spot-vapor eval`."""
+    parser.add_argument("--setting", choices=("system", "local"), default="system",
+                        help="system: every method follows the route planner's sub-goals (default); local: no "
+                             "route layer, every method heads for the goal itself, as in the paper")
 
 
 def main(args) -> int:
@@ -39,8 +50,10 @@ def main(args) -> int:
     from spot_vapor.control.loop import compose, inverse, run_trial
     from spot_vapor.control.scorers import UnknownScorerError, make_scorer
     from spot_vapor.driver.factory import load_world_from_args, make_backend
+    from spot_vapor.perception.geofence import load_geofence
 
     config = load_config(args.config)
+    geofence = load_geofence(args.geofence) if args.geofence else None
     seed = args.seed if args.seed is not None else config.seed
     try:
         scorer = make_scorer(args.planner, config, args.model)
@@ -62,10 +75,11 @@ def main(args) -> int:
     backend = make_backend(args, config, world=world if args.backend == "sim" else None)
     with backend:
         result = run_trial(backend, goal, scorer, config, goal_frame="relative", world=world, log_dir=args.log,
-                           seed=seed, time_limit_s=args.time_limit)
+                           seed=seed, time_limit_s=args.time_limit, setting=args.setting, geofence=geofence)
 
     summary = result.summary()
-    summary.update(backend=args.backend, world=world.name if world is not None else None, seed=seed)
+    summary.update(backend=args.backend, world=world.name if world is not None else None, seed=seed,
+                   setting=args.setting)
     if args.json:
         print(json.dumps(summary, sort_keys=True))
     else:

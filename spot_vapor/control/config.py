@@ -107,15 +107,13 @@ class RouteConfig:
     min_lookahead_m: float = 1.0     # ... and at least this far, in sight or not
     subgoal_distance_m: float = 4.0  # a nearer sub-goal moves out on its bearing, in sight, up to this (0: off)
     replan_period_s: float = 1.0
-    dense_cost: float = 10.0         # extra cost per metre through remembered bushes and vines
-    dense_grow_m: float = 0.5        # dense cells are grown by this before costing
-    blocked_cost: float = 60.0       # cost per metre within clearance_m of a remembered solid
+    blocked_cost: float = 60.0       # cost per metre within clearance_m of a solid (or the geofence), and where stuck
     clearance_m: float = 0.45        # Spot's half width (0.25 m) plus a margin, from solid cell centres
     hysteresis: float = 0.2          # the last route's cells cost this fraction less at the next replan
 
     def validate(self):
         problems = positive(self, "lookahead_m", "min_lookahead_m", "replan_period_s", "blocked_cost") + \
-            non_negative(self, "dense_cost", "dense_grow_m", "clearance_m", "subgoal_distance_m")
+            non_negative(self, "clearance_m", "subgoal_distance_m")
         if self.min_lookahead_m > self.lookahead_m:
             problems.append(("min_lookahead_m", "must be <= lookahead_m"))
         return problems + within(self, 0, 1, "hysteresis", bounds="[)")

@@ -7,9 +7,13 @@ real time on Spot and faster than real time in the simulator):
     memory) -> context switch (eq. 11) -> plan V_s ∩ V_r ∩ V_a -> score all candidates in one batch -> argmax
     (eq. 12) -> safety -> send_velocity(duration)
 
-The route planner (route.py) turns the goal into a sub-goal a few metres along a grid route over the terrain
-memory; the goal map is drawn to it for the planner methods (the paper's baselines, end-to-end policies and the
-classical DWA, get the goal: scorers/base.py ``follows_route``). The end checks use the goal itself.
+Two settings (``setting``):
+- ``system`` (the default): the route planner (route.py) turns the goal into a sub-goal a few metres along a grid
+  route over the terrain memory's solids, and every method gets it as its goal (the goal map, and an end-to-end
+  policy's goal input). The end checks use the goal itself.
+- ``local``: no route layer, as in the paper: every method navigates to the goal itself.
+
+The geofence (perception/geofence.py; with a world, its bounds) is solid to V_a and the route in both settings.
 
 A Policy scorer (has ``act``) replaces plan/score/argmax by its action clipped to V_s (see scorers/base.py).
 When the robot is stuck (recovery.py), a short straight move away replaces the decision, for every method.
@@ -49,8 +53,11 @@ from spot_vapor.control.scorers.base import best_index, is_policy
 from spot_vapor.control.telemetry import RunLog, jsonable
 from spot_vapor.control.window import Planner, clip_to_limits
 from spot_vapor.driver.types import BackendError
+from spot_vapor.perception.geofence import Geofence
 
 log = logging.getLogger(__name__)
+
+SETTINGS = ("system", "local")
 
 
 @dataclass
@@ -148,7 +155,8 @@ def default_perception(config):
 def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", world=None, log_dir=None,
               log_name: str | None = None, perception=None, seed: int | None = None, stand: bool = True,
               handle_signals: bool = True, stop_request: StopSignals | None = None, plot: bool = True,
-              time_limit_s: float | None = None) -> TrialResult:
+              time_limit_s: float | None = None, setting: str = "system",
+              geofence: Geofence | None = None) -> TrialResult:
     """Run one trial on a connected ``backend``; return its TrialResult.
 
     Args:
@@ -165,10 +173,19 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
         handle_signals: turn SIGINT/SIGTERM into outcome "stopped" (main thread only).
         stop_request: an external StopSignals whose ``request()`` ends the trial with "stopped".
         time_limit_s: override the world's / config's time limit.
+        setting: "system" (route sub-goals for every method) or "local" (every method gets the goal itself).
+        geofence: the site's boundary (its frame "start" is the goal's "relative"); None with a world: the world's
+            bounds; None without one: no fence.
     """
     ctl = config.control
     if goal_frame not in ("relative", "world", "odom"):
         raise ValueError(f"goal_frame must be relative, world or odom, got {goal_frame!r}")
+    if setting not in SETTINGS:
+        raise ValueError(f"setting must be one of {', '.join(SETTINGS)}, got {setting!r}")
+    if geofence is None and world is not None:
+        geofence = Geofence.from_bounds(world.bounds)
+    if geofence is not None and geofence.frame == "world" and world is None:
+        raise ValueError("a geofence in the world frame needs a world")
     if goal is None:
         if world is None:
             raise ValueError("run_trial needs a goal when no world is given")
@@ -187,7 +204,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
     entrapment = EntrapmentDetector(window_s=ctl.entrapment_window_s)
     policy = is_policy(scorer)
     planning_mode = getattr(scorer, "planning_mode", "context")
-    follows_route = not policy and getattr(scorer, "follows_route", True)
+    follows_route = setting == "system"
     if hasattr(scorer, "reset"):
         scorer.reset()
     period = 1.0 / ctl.rate_hz
@@ -230,7 +247,11 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                     goal_odom = (float(goal[0]), float(goal[1]))
                 goal_xy = to_frame((goal_odom[0], goal_odom[1], 0.0))[:2]
                 start_xy = to_frame(odom0)[:2]
-                perception.reset(goal_odom, odom0[:2])
+                fence_odom = None
+                if geofence is not None:
+                    to_odom = {"start": odom0, "world": inverse(anchor), "odom": (0.0, 0.0, 0.0)}[geofence.frame]
+                    fence_odom = geofence.transformed(to_odom, "odom")
+                perception.reset(goal_odom, odom0[:2], fence_odom)
                 context.reset()
                 runlog.header(config=to_dict(config), world=_world_info(world), seed=seed,
                               scorer={"name": getattr(scorer, "name", type(scorer).__name__),
@@ -238,7 +259,9 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                               backend=getattr(backend, "name", type(backend).__name__),
                               goal={"frame": goal_frame, "given": list(goal), "odom": list(goal_odom),
                                     "reporting": list(goal_xy), "tolerance_m": tolerance},
-                              time_limit_s=limit_s, rate_hz=ctl.rate_hz)
+                              time_limit_s=limit_s, rate_hz=ctl.rate_hz, setting=setting,
+                              geofence=None if geofence is None else {"frame": geofence.frame,
+                                                                      "polygon": geofence.polygon.tolist()})
                 t_start = backend.now()
                 next_t = t_start
             while outcome is None:
@@ -282,7 +305,6 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                 chosen = np.zeros(3)
                 if problem is None or problem not in ("nonfinite_state", "no_state"):
                     t0 = time.perf_counter()
-                    # The paper's baselines (end-to-end policies, classical DWA) head for the goal itself.
                     subgoal = route.subgoal(perception.memory, state.x, state.y, goal_odom, now) \
                         if follows_route else goal_odom
                     ms["route"] = (time.perf_counter() - t0) * 1e3

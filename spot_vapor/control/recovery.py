@@ -5,7 +5,8 @@ entrapment threshold, so the trial neither progresses nor ends, and the critic, 
 same command (scenario 1 and 3 runs sat like that for 70 s). When the StuckDetector (progress.py) fires:
 
 1. the cells just ahead of the body in the direction it was pushing (``mark_depth_m`` deep, Spot's width wide) are
-   marked dense in the terrain memory, so the route planner stops leading there;
+   marked as stuck in the terrain memory, so the route planner stops leading there (what this run measured, not
+   a cost set for a kind of vegetation);
 2. the route replans at once;
 3. for ``backup_s`` the loop sends a straight move away from that direction (``backup_speed_m_s``): back, or
    sideways if backing is not admissible (V_a), or nothing.
@@ -49,7 +50,7 @@ class Recovery:
         push = np.asarray(last_command[:2], dtype=np.float64)
         heading = push / np.linalg.norm(push) if np.linalg.norm(push) > 1e-6 else np.array([1.0, 0.0])
         if memory is not None:
-            memory.mark_dense(self._ahead_points(state, heading))
+            memory.mark_stuck(self._ahead_points(state, heading))
         route.replan_now()
         away = -heading * c.backup_speed_m_s
         side = np.array([-heading[1], heading[0]]) * c.backup_speed_m_s

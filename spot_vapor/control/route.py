@@ -1,22 +1,24 @@
 """The route planner: a sub-goal for the local planner, from a grid search over the terrain memory.
 
-VAPOR scores what its 10 m maps show; a dead end whose back wall lies beyond them (scenario 2's U-shaped thicket)
-draws every local method into its mouth. Field stacks pair the local controller with a global planner over an
-accumulated map (Nav2: a global costmap and planner, DWB following its path); this is that layer, kept small:
+VAPOR scores what its 10 m maps show; a wall or a row of trunks whose gap lies beyond them draws every local method
+into a dead end. Field stacks pair the local controller with a global planner over an accumulated map (Nav2: a
+global costmap and planner, DWB following its path); this is that layer, kept small, and it knows only what is
+solid. Whether to go through or around grass, bushes and vines, and in which motion mode, is the critic's and the
+context switch's to decide (paper eqs. 11-12); the route sets no cost for any kind of vegetation.
 
-- Cost per metre of each memory cell (perception/memory.py): 1 on open, grass or unseen ground; ``dense_cost`` more
-  on bushes and vines (grown by ``dense_grow_m``); ``blocked_cost`` within ``clearance_m`` of a solid (finite, so a
-  robot already too close can still leave).
+- Cost per metre of each memory cell (perception/memory.py): 1 everywhere (open ground, vegetation, unseen);
+  ``blocked_cost`` within ``clearance_m`` of a solid (trunks, walls, rocks, and everything outside the geofence:
+  perception/geofence.py) and on the cells where this run got stuck (control/recovery.py). Finite, so a robot
+  already too close can still leave.
 - Every ``replan_period_s``: Dijkstra (scipy) from the goal over the 8-connected grid gives every cell's cost-to-go;
   the cells of the path followed last time cost ``hysteresis`` less, so two routes of equal cost (the two sides of
-  a symmetric thicket) do not take turns.
+  a tree) do not take turns.
 - The sub-goal is the farthest point, at most ``lookahead_m`` along the descent of the cost-to-go from the robot's
-  cell, that the robot can see in a straight line past bushes and solids (a carrot behind a bush's edge would
-  draw the local planner straight through the bush); never nearer than ``min_lookahead_m`` along the route. The
-  goal itself when the route reaches it within that and it is in sight (a goal behind a trunk 1 m ahead is not:
-  the critic would rather stand still than drive at the trunk). A sub-goal nearer than ``subgoal_distance_m``
-  then moves out on its bearing as far as it stays in sight. The goal map is drawn to it; the critic, V_a and
-  the end checks are unchanged.
+  cell, that the robot can see in a straight line past solids and stuck cells; never nearer than
+  ``min_lookahead_m`` along the route. The goal itself when the route reaches it within that and it is in sight
+  (a goal behind a trunk 1 m ahead is not: the critic would rather stand still than drive at the trunk). A
+  sub-goal nearer than ``subgoal_distance_m`` then moves out on its bearing as far as it stays in sight. The goal
+  map is drawn to it; the critic, V_a and the end checks are unchanged.
 
 Without a memory, or with the robot outside the memory's box, the sub-goal is the goal.
 """
@@ -26,7 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.ndimage import binary_dilation, distance_transform_edt
+from scipy.ndimage import distance_transform_edt
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -78,25 +80,19 @@ def descend(ctg: np.ndarray, j: int, i: int, max_cells: int) -> list[tuple[int, 
     return path
 
 
-def sight_blockers(solid: np.ndarray, dense: np.ndarray, cell_m: float, config: RouteConfig) -> np.ndarray:
-    """(ny, nx) bool: what a straight line to the sub-goal must not cross: dense cells (not grown) and cells within
-    ``clearance_m`` of a solid."""
-    blocked = dense.copy()
+def blocked_cells(solid: np.ndarray, stuck: np.ndarray, cell_m: float, config: RouteConfig) -> np.ndarray:
+    """(ny, nx) bool: the cells within ``clearance_m`` of a solid (metres from cell centre to a solid cell's
+    centre), and the stuck cells. The route pays ``blocked_cost`` there, and a straight line to the sub-goal must
+    not cross them."""
+    blocked = stuck.copy()
     if solid.any():
         blocked |= distance_transform_edt(~solid) * cell_m <= config.clearance_m
     return blocked
 
 
-def route_cost(solid: np.ndarray, dense: np.ndarray, cell_m: float, config: RouteConfig) -> np.ndarray:
-    """(ny, nx) cost per metre from the memory's solid and dense grids (module docstring)."""
-    cost = np.ones(solid.shape)
-    grow = int(round(config.dense_grow_m / cell_m))
-    near_dense = binary_dilation(dense, iterations=grow) if grow > 0 and dense.any() else dense
-    cost[near_dense] += config.dense_cost
-    if solid.any():
-        distance = distance_transform_edt(~solid) * cell_m      # metres from each cell centre to a solid cell's
-        cost[distance <= config.clearance_m] = config.blocked_cost
-    return cost
+def route_cost(blocked: np.ndarray, config: RouteConfig) -> np.ndarray:
+    """(ny, nx) cost per metre (module docstring): 1, or ``blocked_cost`` on the blocked cells."""
+    return np.where(blocked, config.blocked_cost, 1.0)
 
 
 class RoutePlanner:
@@ -129,9 +125,8 @@ class RoutePlanner:
             return goal
         rj, ri, gj, gi = int(rj), int(ri), int(gj), int(gi)
         if self._ctg is None or now_s >= self._next_plan_s:
-            solid, dense = memory.solid, memory.dense
-            cost = route_cost(solid, dense, frame.cell, self.config)
-            self._blockers = sight_blockers(solid, dense, frame.cell, self.config)
+            self._blockers = blocked_cells(memory.solid, memory.stuck, frame.cell, self.config)
+            cost = route_cost(self._blockers, self.config)
             for j, i in self._last_path_cells:
                 cost[j, i] *= 1.0 - self.config.hysteresis
             self._ctg = cost_to_go(grid_graph(cost, frame.cell), cost.shape, gj, gi)

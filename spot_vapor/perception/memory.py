@@ -24,7 +24,9 @@ Per odom-frame cell (``cell_size_m``, the perception maps' beta) over a box arou
 A cell is **solid** when it has ``min_solid_hits`` bright low returns, or its elevated mean intensity is
 >= ``solid_intensity`` x i_m (a trunk); **dense** (bush, vine) when its elevated mean intensity is >=
 ``dense_intensity`` x i_m, or it is in a dense return's shadow and was never seen otherwise. Unseen cells are
-neither. Cells where the robot got stuck (``mark_dense``, control/recovery.py) are dense too.
+neither. Cells where the robot got stuck (``mark_stuck``, control/recovery.py) are kept apart, in ``stuck``.
+
+With a geofence (perception/geofence.py, in odom), every cell outside it is solid too, on and off the grid.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from numba import njit
 
 from spot_vapor.perception.config import MemoryConfig, RobotBoxConfig
 from spot_vapor.perception.costmaps import INTENSITY_MAX, cell_centers, robot_box_bounds
+from spot_vapor.perception.geofence import Geofence
 
 
 @dataclass(frozen=True)
@@ -67,18 +70,21 @@ class GridFrame:
 
 
 class TerrainMemory:
-    """``reset(start_xy, goal_xy)`` then ``update(state, scan)`` every tick; ``solid`` / ``dense`` (ny, nx) bool
-    grids in ``frame``; ``solid_in_body(x, y, yaw, n, beta)`` resamples the solid cells into a robot-centric grid."""
+    """``reset(start_xy, goal_xy[, geofence])`` then ``update(state, scan)`` every tick; ``solid`` / ``dense`` /
+    ``stuck`` (ny, nx) bool grids in ``frame``; ``solid_in_body(x, y, yaw, n, beta)`` resamples the solid cells into
+    a robot-centric grid."""
 
     def __init__(self, config: MemoryConfig, robot_box: RobotBoxConfig, ground_z_m: float, cell_size_m: float):
         self.config, self.ground_z = config, float(ground_z_m)
         self._box = robot_box_bounds(robot_box)
         self.cell = float(cell_size_m)
         self.frame: GridFrame | None = None
+        self.geofence: Geofence | None = None
         self.last_scan_time = math.nan
         _compile_kernel()
 
-    def reset(self, start_xy, goal_xy) -> None:
+    def reset(self, start_xy, goal_xy, geofence: Geofence | None = None) -> None:
+        """A new run from ``start_xy`` to ``goal_xy`` (odom); ``geofence`` in odom, or None for no fence."""
         m, c = self.config.margin_m, self.cell
         (sx, sy), (gx, gy) = (float(v) for v in start_xy), (float(v) for v in goal_xy)
         x0, y0 = min(sx, gx) - m, min(sy, gy) - m
@@ -90,6 +96,12 @@ class TerrainMemory:
         self.ground_seen = np.zeros((ny, nx), dtype=bool)
         self.shadow = np.zeros((ny, nx), dtype=bool)
         self.marked = np.zeros((ny, nx), dtype=bool)
+        self.geofence = geofence
+        if geofence is None:
+            self.outside = np.zeros((ny, nx), dtype=bool)
+        else:
+            cx, cy = self.frame.center(*np.meshgrid(np.arange(ny), np.arange(nx), indexing="ij"))
+            self.outside = ~geofence.inside(cx, cy)
         self.last_scan_time = math.nan
 
     def update(self, state, scan) -> None:
@@ -109,8 +121,8 @@ class TerrainMemory:
             steps, self.bright_low_hits.reshape(-1), self.elevated_intensity.reshape(-1),
             self.ground_seen.reshape(-1), self.shadow.reshape(-1))
 
-    def mark_dense(self, xy: np.ndarray) -> None:
-        """Mark the cells under odom points (K, 2) as dense (what the robot got stuck in: control/recovery.py)."""
+    def mark_stuck(self, xy: np.ndarray) -> None:
+        """Mark the cells under odom points (K, 2) as where the robot got stuck (control/recovery.py)."""
         pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         j, i, inside = self.frame.index(pts[:, 0], pts[:, 1])
         self.marked[j[inside], i[inside]] = True
@@ -121,7 +133,7 @@ class TerrainMemory:
         cfg = self.config
         with np.errstate(invalid="ignore"):
             trunk = self.elevated_intensity >= cfg.solid_intensity * INTENSITY_MAX
-        return (self.bright_low_hits >= cfg.min_solid_hits) | trunk
+        return (self.bright_low_hits >= cfg.min_solid_hits) | trunk | self.outside
 
     @property
     def dense(self) -> np.ndarray:
@@ -129,7 +141,12 @@ class TerrainMemory:
         with np.errstate(invalid="ignore"):
             dense = self.elevated_intensity >= self.config.dense_intensity * INTENSITY_MAX
         unseen = np.isnan(self.elevated_intensity) & ~self.ground_seen
-        return (dense | self.marked | (self.shadow & unseen)) & ~self.solid
+        return (dense | (self.shadow & unseen)) & ~self.solid
+
+    @property
+    def stuck(self) -> np.ndarray:
+        """(ny, nx) bool: where the robot got stuck during this run (``mark_stuck``)."""
+        return self.marked
 
     def solid_in_body(self, x: float, y: float, yaw: float, n: int, beta: float) -> np.ndarray:
         """(n, n) bool robot-centric grid (costmaps.py layout) of the remembered solid cells, for a robot at odom
@@ -137,8 +154,11 @@ class TerrainMemory:
         if self.frame is None:
             return np.zeros((n, n), dtype=bool)
         xs, ys = cell_centers(n, beta)
-        return _resample_solid(xs, ys, np.array([x, y, math.cos(yaw), math.sin(yaw)]), self.frame.as_array(),
-                               self.solid)
+        solid = _resample_solid(xs, ys, np.array([x, y, math.cos(yaw), math.sin(yaw)]), self.frame.as_array(),
+                                self.solid)
+        if self.geofence is not None:      # off the memory's grid too: the fence is known everywhere
+            solid |= self.geofence.outside_in_body(x, y, yaw, n, beta)
+        return solid
 
 
 @njit(cache=True, nogil=True)

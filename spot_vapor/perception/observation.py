@@ -31,8 +31,8 @@ class Observation:
         time_s: backend time of the state (s).
         intensity_valid: False when the scan had points without intensity (the intensity maps are degraded).
         scan_time_s: backend time of the scan the maps came from (s); NaN when there was no scan.
-        remembered_solid: (n, n) bool, solid cells of the terrain memory in this grid (perception/memory.py),
-            None without a memory (offline datasets, memory disabled).
+        remembered_solid: (n, n) bool, solid cells of the terrain memory in this grid (perception/memory.py) and
+            the cells outside the geofence (perception/geofence.py); None without either (offline datasets).
     """
 
     maps: np.ndarray
@@ -68,18 +68,21 @@ class Perception:
         self.goal_world = np.zeros(2)
         self.d_tot = 1.0
         self._has_goal = False
+        self.geofence = None
         m = self.config.memory
         self.memory = TerrainMemory(m, self.config.robot_box, self.config.ground_z_m, self.config.cell_size_m) \
             if m.enabled else None
         scan_cost_maps(None, self.config)      # compiles the cost maps' kernel now, not in the first tick
 
-    def reset(self, goal_world_xy, start_xy) -> None:
+    def reset(self, goal_world_xy, start_xy, geofence=None) -> None:
+        """``geofence``: a perception.geofence.Geofence in the same frame as the goal and start, or None."""
+        self.geofence = geofence
         self.goal_world = np.asarray(goal_world_xy, dtype=np.float64).reshape(2)
         start = np.asarray(start_xy, dtype=np.float64).reshape(2)
         self.d_tot = float(np.hypot(*(self.goal_world - start)))
         self.tracker.reset()
         if self.memory is not None:
-            self.memory.reset(start, self.goal_world)
+            self.memory.reset(start, self.goal_world, geofence)
         self._has_goal = True
 
     def observe(self, state: RobotState, scan: Scan | None, goal_xy=None) -> Observation:
@@ -96,6 +99,8 @@ class Perception:
         if self.memory is not None:
             self.memory.update(state, scan)
             remembered = self.memory.solid_in_body(state.x, state.y, state.yaw, cfg.map_size, cfg.cell_size_m)
+        elif self.geofence is not None:
+            remembered = self.geofence.outside_in_body(state.x, state.y, state.yaw, cfg.map_size, cfg.cell_size_m)
         goal = self.goal_world if goal_xy is None else np.asarray(goal_xy, dtype=np.float64).reshape(2)
         goal_body = world_to_body(goal, state.x, state.y, state.yaw)
         maps = np.stack([scan_maps.intensity, scan_maps.height,

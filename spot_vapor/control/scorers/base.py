@@ -28,9 +28,8 @@ Optional hooks, called by ``run_trial`` when present:
 Optional attribute ``planning_mode``: "context" (default when absent: the eq. 11 switch picks the plane),
 "nonholonomic" or "holonomic" (always plan in that plane; the classical DWA baseline uses "nonholonomic").
 
-Optional attribute ``follows_route`` (default True for planner scorers): whether the goal map is drawn to the route
-planner's sub-goal (control/route.py) or to the goal itself. The paper's baselines navigate to the goal as
-published: the classical DWA sets it False, and Policies never follow the route.
+Every scorer and Policy gets the same goal: the route planner's sub-goal in the ``system`` setting, the goal itself
+in the ``local`` one (control/loop.py).
 
 Construct scorers through ``spot_vapor.control.scorers.make_scorer(name, config, model_path)``.
 """

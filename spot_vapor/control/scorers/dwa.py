@@ -32,7 +32,6 @@ COLLISION_SCORE = -1.0e6
 
 class DwaScorer:
     name = "dwa"
-    follows_route = False   # the classical baseline heads for the goal itself (scorers/base.py)
 
     def __init__(self, config):
         self.config = config
