@@ -109,7 +109,9 @@ def test_short_evaluation_end_to_end_is_reproducible(tmp_path):
     key = lambda r: (r["method"], r["trial"])  # noqa: E731
     a = sorted(json.loads((outs[0] / "trials.json").read_text()), key=key)
     b = sorted(json.loads((outs[1] / "trials.json").read_text()), key=key)
-    assert len(a) == 4
+    assert len(a) == 4 and all(r["setting"] == "system" for r in a)
+    table = (outs[0] / "table.md").read_text()
+    assert "Setting: **system**" in table and "goal (planner without critic)" in table
     for ra, rb in zip(a, b):
         for field in ("method", "world", "trial", "outcome", "time_s", "path_length_m", "normalized_path_length",
                       "mean_current_a"):
@@ -130,6 +132,38 @@ def test_resume_with_other_trials_or_seed_is_refused(tmp_path, capsys):
     assert main(["eval", "--methods", "goal", "--worlds", "open", "--trials", "2", "--seed", "5",
                  "--out", str(out), "--resume"]) == 2
     assert "worlds" in capsys.readouterr().err
+    worlds = [str(resolve_world("open"))]
+    ResultsFile(out / "trials.jsonl", {"methods": ["goal"], "worlds": worlds, "trials": 2, "seed": 5}).path.unlink()
+    ResultsFile(out / "trials.jsonl", {"methods": ["goal"], "worlds": worlds, "trials": 2, "seed": 5,
+                                       "setting": "system"})
+    assert main(["eval", "--methods", "goal", "--worlds", "open", "--trials", "2", "--seed", "5",
+                 "--out", str(out), "--resume", "--setting", "local"]) == 2
+    assert "setting" in capsys.readouterr().err
+
+
+def record(method, trial, outcome, current, length, world="w"):
+    return {"method": method, "world": world, "trial": trial, "outcome": outcome, "mean_current_a": current,
+            "normalized_path_length": length}
+
+
+def test_the_critic_s_contribution_is_vapor_minus_goal_paired_by_trial():
+    records = [record("vapor", k, "reached", 7.0 + 0.1 * k, 1.2) for k in range(10)] + \
+        [record("goal", k, "reached" if k < 5 else "timeout", 7.5 + 0.1 * k, 1.0 + 0.05 * k) for k in range(10)]
+    diff = report.contribution(records)["w"]
+    d, lo, hi = diff["success"]
+    assert d == pytest.approx(0.5) and 0.0 < lo < 0.5 < hi < 1.0
+    d, lo, hi, pairs = diff["mean_current_a"]
+    assert pairs == 10 and d == pytest.approx(-0.5) and lo == pytest.approx(-0.5) and hi == pytest.approx(-0.5)
+    d, lo, hi, _ = diff["normalized_path_length"]
+    assert d == pytest.approx(0.2 - 0.225) and lo < d < hi
+    table = report.contribution_markdown(records)
+    assert "vapor minus goal (planner without critic)" in table and "| w | +50 [" in table
+    assert report.contribution_markdown([r for r in records if r["method"] == "vapor"]) == ""
+    # An equal rate has an interval around 0; a world only one method ran is left out
+    even = [record("vapor", 0, "reached", 7, 1), record("goal", 0, "reached", 7, 1), record("goal", 1, "timeout", 7, 1,
+                                                                                              world="other")]
+    d, lo, hi = report.contribution(even)["w"]["success"]
+    assert d == 0 and lo < 0 < hi and "other" not in report.contribution(even)
 
 
 @pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])

@@ -9,16 +9,21 @@ import sys
 import time
 from pathlib import Path
 
-DEFAULT_WORLDS = ("scenario1", "scenario2", "scenario3", "scenario4")
+# The paper's four scenarios, then the kinds of vegetation the critic must judge: a vine-filled gate, a wall-to-wall
+# band of tall grass, a hedge beside a rock wall of its height, a forest with undergrowth.
+DEFAULT_WORLDS = ("scenario1", "scenario2", "scenario3", "scenario4", "vine-gate", "grass-band", "hedge-wall",
+                  "forest-undergrowth")
 
 
 def add_arguments(parser):
+    from spot_vapor.commands.run import add_setting_argument
     from spot_vapor.evaluation.trials import PAPER_METHODS
 
     parser.add_argument("--methods", default=",".join(PAPER_METHODS),
                         help="comma-separated scorer names (default: every Table I method)")
     parser.add_argument("--worlds", nargs="+", default=list(DEFAULT_WORLDS),
-                        help="world files or bundled names (default: the four scenarios)")
+                        help="world files or bundled names (default: the four scenarios and the four vegetation "
+                             "worlds vine-gate, grass-band, hedge-wall, forest-undergrowth)")
     parser.add_argument("--trials", type=int, default=10, help="trials per method per world (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="drives every trial's start jitter and vegetation seed")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
@@ -30,6 +35,7 @@ def add_arguments(parser):
     parser.add_argument("--model", action="append", default=[], metavar="METHOD=PATH",
                         help="model file for a learned method (default: the shipped model); repeatable")
     parser.add_argument("--config", default=None, help="configuration YAML (default configs/default.yaml)")
+    add_setting_argument(parser)
 
 
 def main(args) -> int:
@@ -54,7 +60,7 @@ def main(args) -> int:
         model_paths[method] = path
     config = load_config(args.config)
     world_paths = [resolve_world(w) for w in args.worlds]
-    specs = make_specs(methods, world_paths, args.trials, args.seed, model_paths)
+    specs = make_specs(methods, world_paths, args.trials, args.seed, model_paths, setting=args.setting)
 
     out = Path(args.out)
     results_path = out / "trials.jsonl"
@@ -63,14 +69,15 @@ def main(args) -> int:
                                                  "or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
     header = {"command": " ".join(sys.argv), "methods": methods, "worlds": [str(p) for p in world_paths],
-              "trials": args.trials, "seed": args.seed, "config": to_dict(config)}
+              "trials": args.trials, "seed": args.seed, "setting": args.setting, "config": to_dict(config)}
     done = ResultsFile.read(results_path)
     if results_path.exists() and results_path.stat().st_size:      # a header, with or without finished trials
         previous = json.loads(results_path.read_text().splitlines()[0])
         # Methods may be added (or left out) on a resume: a trial's start jitter and vegetation seed depend on the
         # world, the trial number and --seed only, so new methods face the very same trials.
-        for key in ("worlds", "trials", "seed"):
-            if previous.get(key) != header[key]:
+        for key in ("worlds", "trials", "seed", "setting"):
+            # an evaluation written before settings existed ran the route for the planner methods: "system"
+            if previous.get(key, "system" if key == "setting" else None) != header[key]:
                 raise ConfigError(str(results_path), key, f"--resume with a different {key} "
                                   f"({previous.get(key)!r} there, {header[key]!r} now)")
         known = {r["method"] for r in done} | set(previous.get("methods", []))
@@ -98,12 +105,16 @@ def main(args) -> int:
     records = ResultsFile.read(results_path)
     report.write_atomic(out / "trials.json", json.dumps(records, indent=1, allow_nan=True))
     summary = report.summarize(records)
-    report.write_atomic(out / "table.md", report.table_markdown(summary))
+    tables = report.table_markdown(summary, setting=args.setting)
+    contribution = report.contribution_markdown(records)
+    if contribution:
+        tables += "\n" + contribution
+    report.write_atomic(out / "table.md", tables)
     report.write_atomic(out / "table.csv", report.table_csv(summary))
     report.write_atomic(out / "inference.md", report.inference_markdown(records))
     names = {r["world"] for r in records}
     report.trajectory_figures(records, {n: p for n, p in _world_names(world_paths).items() if n in names}, out)
-    print(report.table_markdown(summary))
+    print(tables)
     print(f"{len(records)}/{len(specs)} trials in {out} ({elapsed:.0f} s this run)", file=sys.stderr)
     return 130 if interrupted else 0
 

@@ -4,6 +4,11 @@ Table I layout: one row per (metric, method), one column per scenario — succes
 and trial count, average battery current (A), normalised trajectory length (path length over the straight-line
 start-goal distance, over all trials, successful or not, as the paper reports it). Table II: per-tick scorer
 inference time on this machine's CPU.
+
+The critic's contribution: VAPOR minus ``goal`` (the same planner without the critic) per world, in success rate
+(Newcombe's hybrid score interval for a difference of two proportions, from the two Wilson intervals) and in mean
+current and normalised path length over the trials both ran (paired by trial: a 95 % t interval of the mean
+difference).
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from spot_vapor.atomic import save_figure_atomic, write_text_atomic
-from spot_vapor.evaluation.trials import PAPER_METHODS
+from spot_vapor.evaluation.trials import METHOD_TITLES, PAPER_METHODS
 
 METRICS = ("success_rate", "mean_current_a", "normalized_path_length")
 METRIC_TITLES = {"success_rate": "Success rate (%)", "mean_current_a": "Average current (A)",
@@ -82,19 +87,96 @@ def _cell(stats: dict | None, metric: str) -> str:
     return "—" if not math.isfinite(value) else f"{value:.2f}"
 
 
-def table_markdown(summary: dict) -> str:
+def table_markdown(summary: dict, setting: str | None = None) -> str:
     methods = _ordered([k[0] for k in summary], PAPER_METHODS)
     worlds = sorted({k[1] for k in summary})
     lines = []
+    if setting is not None:
+        lines.append(f"Setting: **{setting}** ({SETTING_TITLES.get(setting, setting)}).\n")
     for metric in METRICS:
         lines.append(f"### {METRIC_TITLES[metric]}\n")
         lines.append("| method | " + " | ".join(worlds) + " |")
         lines.append("| --- | " + " | ".join("---" for _ in worlds) + " |")
         for m in methods:
-            lines.append(f"| {m} | " + " | ".join(_cell(summary.get((m, w)), metric) for w in worlds) + " |")
+            lines.append(f"| {METHOD_TITLES.get(m, m)} | " +
+                         " | ".join(_cell(summary.get((m, w)), metric) for w in worlds) + " |")
         lines.append("")
     lines.append("Success rate: % reached, [95% Wilson interval], n trials. Current: mean battery current over the "
                  "trial. Normalised trajectory length: path length / straight start-goal distance, all trials.")
+    return "\n".join(lines) + "\n"
+
+
+SETTING_TITLES = {"system": "every method follows the route planner's sub-goals",
+                  "local": "no route layer: every method heads for the goal itself, as in the paper"}
+
+
+def difference_interval(k1: int, n1: int, k2: int, n2: int) -> tuple[float, float, float]:
+    """(p1 - p2, low, high): Newcombe's hybrid score 95 % interval for a difference of two proportions."""
+    if n1 == 0 or n2 == 0:
+        return (math.nan, math.nan, math.nan)
+    p1, p2 = k1 / n1, k2 / n2
+    (l1, u1), (l2, u2) = wilson_interval(k1, n1), wilson_interval(k2, n2)
+    d = p1 - p2
+    return (d, d - math.sqrt((p1 - l1) ** 2 + (u2 - p2) ** 2), d + math.sqrt((u1 - p1) ** 2 + (p2 - l2) ** 2))
+
+
+def paired_mean_difference(a, b) -> tuple[float, float, float, int]:
+    """(mean of a - b, low, high, n) over the pairs where both are finite: a 95 % t interval."""
+    from scipy.stats import t
+
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    d = (x - y)[np.isfinite(x) & np.isfinite(y)]
+    if d.size == 0:
+        return (math.nan, math.nan, math.nan, 0)
+    if d.size == 1:
+        return (float(d[0]), math.nan, math.nan, 1)
+    half = float(t.ppf(0.975, d.size - 1) * d.std(ddof=1) / math.sqrt(d.size))
+    return (float(d.mean()), float(d.mean()) - half, float(d.mean()) + half, int(d.size))
+
+
+def contribution(records: list[dict], method: str = "vapor", baseline: str = "goal") -> dict:
+    """{world: {success: (d, lo, hi), n: (n_method, n_baseline), current_a: (d, lo, hi, pairs),
+    normalized_path_length: (d, lo, hi, pairs)}}: ``method`` minus ``baseline`` on every world both ran."""
+    by_key = {(r["method"], r["world"], r["trial"]): r for r in records}
+    out = {}
+    for world in sorted({r["world"] for r in records}):
+        mine = [r for r in records if r["method"] == method and r["world"] == world]
+        theirs = [r for r in records if r["method"] == baseline and r["world"] == world]
+        if not mine or not theirs:
+            continue
+        wins = lambda rs: sum(r["outcome"] == "reached" for r in rs)  # noqa: E731
+        pairs = [(r, by_key[(baseline, world, r["trial"])]) for r in mine if (baseline, world, r["trial"]) in by_key]
+        out[world] = {
+            "success": difference_interval(wins(mine), len(mine), wins(theirs), len(theirs)),
+            "n": (len(mine), len(theirs)),
+            **{key: paired_mean_difference([p[0].get(key, math.nan) for p in pairs],
+                                           [p[1].get(key, math.nan) for p in pairs])
+               for key in ("mean_current_a", "normalized_path_length")},
+        }
+    return out
+
+
+def contribution_markdown(records: list[dict], method: str = "vapor", baseline: str = "goal") -> str:
+    """The critic's measured contribution as a Markdown table ("" when either method is missing)."""
+    diff = contribution(records, method, baseline)
+    if not diff:
+        return ""
+
+    def interval(v, scale=1.0, fmt=".2f"):
+        d, lo, hi = (x * scale for x in v[:3])
+        if not math.isfinite(d):
+            return "—"
+        return f"{d:+{fmt}}" + (f" [{lo:+{fmt}}, {hi:+{fmt}}]" if math.isfinite(lo) else "")
+
+    lines = [f"### {method} minus {METHOD_TITLES.get(baseline, baseline)}\n",
+             "| world | success (points) | current (A) | normalised path length | trials |",
+             "| --- | --- | --- | --- | --- |"]
+    for world, d in diff.items():
+        lines.append(f"| {world} | {interval(d['success'], 100, '.0f')} | {interval(d['mean_current_a'])} | "
+                     f"{interval(d['normalized_path_length'])} | {d['n'][0]} / {d['n'][1]} |")
+    lines.append(f"\nPositive success and negative current or length favour {method}. Success: difference of the two "
+                 "rates, 95 % Newcombe interval. Current and length: mean paired difference over the trials both "
+                 "ran, 95 % t interval.")
     return "\n".join(lines) + "\n"
 
 

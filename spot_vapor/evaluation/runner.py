@@ -42,10 +42,10 @@ def run_one(spec: TrialSpec, config) -> dict:
     scorer = make_scorer(spec.method, config, spec.model_path)
     with SimBackend(world, config.sim, seed=world.seed) as backend:
         result = run_trial(backend, None, scorer, config, world=world, handle_signals=False, plot=False,
-                           seed=world.seed)
+                           seed=world.seed, setting=spec.setting)
     scorer_ms = np.asarray(result.scorer_ms, dtype=float)
     return {
-        "method": spec.method, "world": spec.world_name, "trial": spec.trial,
+        "method": spec.method, "world": spec.world_name, "trial": spec.trial, "setting": spec.setting,
         "outcome": result.outcome, "time_s": result.time_s, "path_length_m": result.path_length_m,
         "normalized_path_length": result.normalized_path_length, "mean_current_a": result.mean_current_a,
         "mode_switches": result.mode_switches, "message": result.message,

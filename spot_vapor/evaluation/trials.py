@@ -16,8 +16,11 @@ import numpy as np
 
 from spot_vapor.sim.world import START_CLEARANCE_M, World, WorldError
 
-# Methods of the paper's Table I, in its column order. Each is a scorer name in control/scorers (make_scorer).
-PAPER_METHODS = ("vapor", "vapor-no-proprio", "vapor-no-attention", "cql-sac", "iql", "bc", "dwa")
+# Methods of Table I: the paper's, in its column order, and ``goal``, the same planner without the critic (its
+# window, eq. 11 switch, V_a, memory, route and recovery, scoring progress to the goal alone): VAPOR minus goal is
+# what the critic contributes. Each is a scorer name in control/scorers (make_scorer).
+PAPER_METHODS = ("vapor", "vapor-no-proprio", "vapor-no-attention", "goal", "cql-sac", "iql", "bc", "dwa")
+METHOD_TITLES = {"goal": "goal (planner without critic)"}
 
 START_JITTER_M = 0.3     # uniform +- in x and y
 START_JITTER_YAW = 0.15  # rad, uniform +-
@@ -31,6 +34,7 @@ class TrialSpec:
     trial: int
     seed: int          # evaluation seed the variation came from
     model_path: str | None = None
+    setting: str = "system"   # control/loop.py: system (route sub-goals for every method) or local (the goal)
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -70,7 +74,8 @@ def _start_is_clear(world: World, start) -> bool:
     return all(obj.distance_to(start.x, start.y) >= START_CLEARANCE_M for obj in world.objects if obj.solid)
 
 
-def make_specs(methods, world_paths, trials: int, seed: int, model_paths: dict | None = None) -> list[TrialSpec]:
+def make_specs(methods, world_paths, trials: int, seed: int, model_paths: dict | None = None,
+               setting: str = "system") -> list[TrialSpec]:
     """All trials, interleaved trial-major so partial results cover every method and world evenly."""
     from spot_vapor.sim.world import load_world
 
@@ -79,5 +84,5 @@ def make_specs(methods, world_paths, trials: int, seed: int, model_paths: dict |
     for trial in range(trials):
         for path, name in worlds:
             for method in methods:
-                specs.append(TrialSpec(method, path, name, trial, seed, (model_paths or {}).get(method)))
+                specs.append(TrialSpec(method, path, name, trial, seed, (model_paths or {}).get(method), setting))
     return specs
