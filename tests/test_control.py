@@ -544,6 +544,20 @@ def test_in_the_system_setting_every_method_follows_the_route_and_in_the_local_o
         run_trial(KinematicBackend(), (20.0, 0.0), GoalSeen(), config(), handle_signals=False, setting="global")
 
 
+def test_a_method_that_chooses_to_stand_still_is_counted_as_freezing():
+    class StandStill:
+        name = "stand"
+
+        def score(self, o, candidates):
+            return -np.abs(candidates).sum(axis=1)
+
+    frozen = run_trial(KinematicBackend(), (5.0, 0.0), StandStill(), config(), handle_signals=False, time_limit_s=3.0)
+    assert frozen.outcome == "timeout" and frozen.freezing_fraction == pytest.approx(1.0)
+    assert frozen.summary()["freezing_fraction"] == pytest.approx(1.0)
+    walking = run_trial(KinematicBackend(), (5.0, 0.0), make_scorer("goal", config()), config(), handle_signals=False)
+    assert walking.outcome == "reached" and walking.freezing_fraction < 0.1
+
+
 def test_no_planner_method_leaves_the_geofence_even_for_a_goal_beyond_it():
     """A goal 20 m ahead, the fence 4 m ahead of the start: the planner stops short of the fence in both settings,
     where without the fence it walks on."""

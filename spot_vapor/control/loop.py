@@ -58,6 +58,7 @@ from spot_vapor.perception.geofence import Geofence
 log = logging.getLogger(__name__)
 
 SETTINGS = ("system", "local")
+FREEZE_SPEED = 0.05      # m/s and rad/s: a chosen command under this in every axis is standing still
 
 
 @dataclass
@@ -68,6 +69,9 @@ class TrialResult:
     modes: (T,) per-tick mode: holonomic | nonholonomic | policy | recovery (control/recovery.py) | stopped
         (safety zeroed the command).
     scorer_ms / tick_ms: per-tick wall-clock compute times (scorer alone; whole tick without the sleep).
+    freezing_fraction: share of the ticks on which the planner or policy itself chose to stand still (a command
+        under FREEZE_SPEED in every axis; recovery and safety stops do not count): the critic that ranks standing
+        still above every way forward times out without a word otherwise.
     route: (P, 2) the route planner's last route (same frame as trajectory; empty when the scorer did not follow it).
     """
 
@@ -88,6 +92,7 @@ class TrialResult:
     final_goal_distance_m: float = math.nan
     ticks: int = 0
     recoveries: int = 0
+    freezing_fraction: float = math.nan
     route: np.ndarray = field(default_factory=lambda: np.empty((0, 2)))
     safety_stops: dict[str, int] = field(default_factory=dict)
     log_path: str | None = None
@@ -111,6 +116,7 @@ class TrialResult:
             "mode_switches": self.mode_switches, "message": self.message, "scorer": self.scorer,
             "goal_xy": list(self.goal_xy), "start_xy": list(self.start_xy),
             "final_goal_distance_m": self.final_goal_distance_m, "ticks": self.ticks, "recoveries": self.recoveries,
+            "freezing_fraction": self.freezing_fraction,
             "safety_stops": self.safety_stops, "scorer_ms": stats(self.scorer_ms), "tick_ms": stats(self.tick_ms),
             "log_path": self.log_path, "plot_path": self.plot_path,
         })
@@ -221,7 +227,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
     start_xy = goal_xy = (math.nan, math.nan)
     goal_distance = math.nan
     t_start = math.nan
-    ticks = 0
+    ticks = frozen_ticks = 0
     try:
         with signals:
             try:
@@ -363,6 +369,8 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                 command = sent
                 modes.append(mode)
                 ticks += 1
+                if mode in ("holonomic", "nonholonomic", "policy") and np.all(np.abs(sent) < FREEZE_SPEED):
+                    frozen_ticks += 1
                 tick_ms.append((time.perf_counter() - tick_begin) * 1e3)
                 runlog.write({
                     "type": "tick", "tick": ticks, "t": elapsed, "x": pose[0], "y": pose[1], "yaw": pose[2],
@@ -402,6 +410,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
         mode_switches=mode_switches, trajectory=xy, modes=modes, scorer_ms=scorer_ms, tick_ms=tick_ms,
         message=message, scorer=getattr(scorer, "name", ""), goal_xy=tuple(goal_xy), start_xy=tuple(start_xy),
         final_goal_distance_m=goal_distance, ticks=ticks, recoveries=recovery.count, safety_stops=safety_stops,
+        freezing_fraction=frozen_ticks / ticks if ticks else math.nan,
         log_path=str(runlog.path) if runlog.path else None,
         route=np.array([to_frame((x, y, 0.0))[:2] for x, y in route.path]).reshape(-1, 2)
         if math.isfinite(t_start) else np.empty((0, 2)))

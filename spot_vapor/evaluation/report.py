@@ -25,9 +25,10 @@ import numpy as np
 from spot_vapor.atomic import save_figure_atomic, write_text_atomic
 from spot_vapor.evaluation.trials import METHOD_TITLES, PAPER_METHODS
 
-METRICS = ("success_rate", "mean_current_a", "normalized_path_length")
+METRICS = ("success_rate", "mean_current_a", "normalized_path_length", "freezing_fraction")
 METRIC_TITLES = {"success_rate": "Success rate (%)", "mean_current_a": "Average current (A)",
-                 "normalized_path_length": "Normalised trajectory length"}
+                 "normalized_path_length": "Normalised trajectory length",
+                 "freezing_fraction": "Freezing (% of ticks the method chose to stand still)"}
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -66,6 +67,7 @@ def summarize(records: list[dict]) -> dict:
             "ci_low": lo, "ci_high": hi,
             "mean_current_a": _finite_mean(r.get("mean_current_a") for r in rs),
             "normalized_path_length": _finite_mean(r.get("normalized_path_length") for r in rs),
+            "freezing_fraction": _finite_mean(r.get("freezing_fraction") for r in rs),
             "scorer_ms_median": _finite_mean(r.get("scorer_ms_median") for r in rs),
             "errors": outcomes.get("error", 0), "outcomes": dict(outcomes),
         }
@@ -83,8 +85,10 @@ def _cell(stats: dict | None, metric: str) -> str:
     if metric == "success_rate":
         return (f"{100 * stats['success_rate']:.0f} [{100 * stats['ci_low']:.0f}-{100 * stats['ci_high']:.0f}] "
                 f"(n={stats['n']})")
-    value = stats[metric]
-    return "—" if not math.isfinite(value) else f"{value:.2f}"
+    value = stats.get(metric, math.nan)
+    if not math.isfinite(value):
+        return "—"
+    return f"{100 * value:.0f}" if metric == "freezing_fraction" else f"{value:.2f}"
 
 
 def table_markdown(summary: dict, setting: str | None = None) -> str:
@@ -102,7 +106,9 @@ def table_markdown(summary: dict, setting: str | None = None) -> str:
                          " | ".join(_cell(summary.get((m, w)), metric) for w in worlds) + " |")
         lines.append("")
     lines.append("Success rate: % reached, [95% Wilson interval], n trials. Current: mean battery current over the "
-                 "trial. Normalised trajectory length: path length / straight start-goal distance, all trials.")
+                 "trial. Normalised trajectory length: path length / straight start-goal distance, all trials. "
+                 "Freezing: mean share of a trial's ticks on which the method chose zero velocity (recovery and "
+                 "safety stops excluded).")
     return "\n".join(lines) + "\n"
 
 

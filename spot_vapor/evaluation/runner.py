@@ -49,6 +49,7 @@ def run_one(spec: TrialSpec, config) -> dict:
         "outcome": result.outcome, "time_s": result.time_s, "path_length_m": result.path_length_m,
         "normalized_path_length": result.normalized_path_length, "mean_current_a": result.mean_current_a,
         "mode_switches": result.mode_switches, "message": result.message,
+        "freezing_fraction": result.freezing_fraction,
         "scorer_ms_median": float(np.median(scorer_ms)) if scorer_ms.size else None,
         "scorer_ms_mean": float(np.mean(scorer_ms)) if scorer_ms.size else None,
         "ticks": result.ticks, "recoveries": result.recoveries,
