@@ -22,6 +22,7 @@ import pybullet as p
 from spot_vapor.driver.base import BackendBase
 from spot_vapor.driver.types import LEGS, NUM_JOINTS, BackendError, RobotState, Scan
 from spot_vapor.sim import spot_model
+from spot_vapor.sim.body_pose import BodyOffset, BodyOffsetServo
 from spot_vapor.sim.collision_groups import ROBOT, STATIC, VEGETATION
 from spot_vapor.sim.config import SimConfig
 from spot_vapor.sim.locomotion import BaseDrive, TrotGait, VelocityCommand
@@ -47,7 +48,7 @@ class SimBackend(BackendBase):
     name = "sim"
 
     def __init__(self, world: World, config: SimConfig | None = None, seed: int = 0, gui: bool = False,
-                 plants=None):
+                 plants=None, visuals: bool = False):
         self.world = world
         self.config = config if config is not None else SimConfig()
         problems = self.config.validate()
@@ -55,6 +56,7 @@ class SimBackend(BackendBase):
             raise BackendError(f"invalid sim config: sim.{problems[0][0]}: {problems[0][1]}")
         self.seed = int(seed)
         self.gui = bool(gui)
+        self.visuals = bool(visuals) or self.gui   # visual shapes for camera images (render_camera)
         self.plants = list(plants) if plants is not None else expand_plants(world)
         self.dt = 1.0 / self.config.physics_hz
         self.control_every = max(1, int(round(self.config.physics_hz / CONTROL_HZ)))
@@ -98,12 +100,12 @@ class SimBackend(BackendBase):
                                     deterministicOverlappingPairs=1, physicsClientId=c)
         if self.gui:
             p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=c)
-        self.scene = build_static_scene(c, self.world, self.plants, gui=self.gui)
+        self.scene = build_static_scene(c, self.world, self.plants, gui=self.visuals)
         self._load_robot()
         from spot_vapor.sim.vegetation import VegetationField
 
         self.vegetation = VegetationField(c, self.robot, self.plants, self.scene, self.config.vegetation,
-                                          np.random.default_rng(veg_seed), gui=self.gui)
+                                          np.random.default_rng(veg_seed), gui=self.visuals)
         self.vegetation.update_activation(self.world.start.x, self.world.start.y, self.world.start.yaw)
         try:
             from spot_vapor.sim.lidar import Lidar
@@ -122,6 +124,7 @@ class SimBackend(BackendBase):
             # (sim/ray_prisms.py), the same as Bullet's; the cull above serves the sweeps it cannot answer.
             self.lidar.set_prisms(PrismSet(self.scene.prisms), self.scene.ground)
         self.command = VelocityCommand(self.config.locomotion)
+        self.body_offset = BodyOffsetServo()
         self._last_setpoint = np.zeros(3)
         self.power = PowerModel(self.config.power)
         self._connected = True
@@ -207,8 +210,10 @@ class SimBackend(BackendBase):
             t = self.now()
             setpoint = self.command.step(t, dt)
             speed = math.hypot(self._body_vel[0], self._body_vel[1])
-            self.drive.step(self._pose, speed, self._body_vel[2], setpoint, dt)
-            self.gait.step(self._body_vel, setpoint, dt)
+            offset = self.body_offset.step(dt)
+            offset = None if offset.is_zero() else offset
+            self.drive.step(self._pose, speed, self._body_vel[2], setpoint, dt, offset)
+            self.gait.step(self._body_vel, setpoint, dt, offset)
             self.vegetation.before_step(t, self._pose, self._body_vel)
         self.vegetation.apply_tether_forces()
         t_physics = time.perf_counter()
@@ -295,6 +300,46 @@ class SimBackend(BackendBase):
         self._foot_force = foot_force
         self._foot_contact = foot_force > 1.0
         self._solid_now = solid_now
+
+    # ------------------------------------------------------------------ body pose, stance, cameras (emulator)
+    def set_body_offset(self, offset: BodyOffset) -> None:
+        """Hold the body at ``offset`` from its footprint (sim/body_pose.py); reached at the servo's rates."""
+        self._require_connected()
+        self.body_offset.set(offset)
+
+    def applied_body_offset(self) -> BodyOffset:
+        return self.body_offset.applied
+
+    def body_pose(self) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+        """World position and (x, y, z, w) orientation of the body, as the physics has it now."""
+        self._require_connected()
+        return p.getBasePositionAndOrientation(self.robot, physicsClientId=self.client)
+
+    def set_stance(self, feet_xy: dict[str, tuple[float, float]]) -> None:
+        """Step the feet to ``feet_xy`` (leg -> (x, y) in the footprint frame, metres)."""
+        self._require_connected()
+        self.gait.set_stance(feet_xy)
+
+    def stance_settled(self) -> bool:
+        return self.gait.stance_settled()
+
+    def render_camera(self, position, orientation_xyzw, width: int, height: int, fov_y_deg: float,
+                      near_m: float, far_m: float) -> tuple[np.ndarray, np.ndarray]:
+        """Render a pinhole camera at a world pose (optical axis +z, image x right, image y down) with PyBullet's
+        TinyRenderer. Returns (rgb uint8 (h, w, 3), depth float32 (h, w): metres along the optical axis, inf
+        where nothing is within ``far_m``). Needs ``visuals=True`` to see more than the robot and the ground."""
+        self._require_connected()
+        r = np.asarray(p.getMatrixFromQuaternion(orientation_xyzw)).reshape(3, 3)
+        eye = np.asarray(position, dtype=float)
+        view = p.computeViewMatrix(eye.tolist(), (eye + r[:, 2]).tolist(), (-r[:, 1]).tolist())
+        proj = p.computeProjectionMatrixFOV(fov_y_deg, width / height, near_m, far_m)
+        _, _, rgba, zbuf, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
+                                               flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.client)
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+        zbuf = np.asarray(zbuf, dtype=np.float64).reshape(height, width)
+        depth = far_m * near_m / (far_m - (far_m - near_m) * zbuf)
+        depth[zbuf >= 1.0 - 1e-7] = np.inf
+        return rgb, depth.astype(np.float32)
 
     def pose_world(self) -> tuple[float, float, float]:
         """Sim-only: true world pose (x, y, yaw)."""

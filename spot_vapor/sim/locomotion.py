@@ -27,10 +27,12 @@ import pybullet as p
 
 from spot_vapor.driver.types import LEGS, NUM_JOINTS
 from spot_vapor.sim import spot_model
+from spot_vapor.sim.body_pose import BodyOffset
 from spot_vapor.sim.config import DriveConfig, GaitConfig, LocomotionConfig
 
 
 STRIDE_FRACTION = 0.85
+STANCE_RATE_M_S = 0.2        # how fast a stance command moves the nominal foot positions
 
 
 def wrap_angle(a: float) -> float:
@@ -96,9 +98,16 @@ class BaseDrive:
                            physicsClientId=self.client)
 
     def step(self, pose: tuple[float, float, float], body_speed: float, yaw_rate: float, setpoint: np.ndarray,
-             dt: float) -> None:
+             dt: float, offset: BodyOffset | None = None) -> None:
+        """``ref`` is the footprint's target; with a body ``offset`` (sim/body_pose.py) the body is held at the
+        footprint composed with it, and the leash compares the footprint under the body with ``ref``."""
         prm = self.params
         x, y, yaw = pose
+        if offset is not None:
+            yaw -= offset.yaw
+            cf, sf = math.cos(yaw), math.sin(yaw)
+            x -= cf * offset.x - sf * offset.y
+            y -= sf * offset.x + cf * offset.y
         c, s = math.cos(self.ref[2]), math.sin(self.ref[2])
         vx, vy, wz = setpoint
         self.ref[0] += (c * vx - s * vy) * dt
@@ -116,14 +125,29 @@ class BaseDrive:
         # Power-limited push (see module docstring); the angular rows count with a 0.4 m lever.
         speed = max(body_speed + 0.4 * abs(yaw_rate), 1e-3)
         self.force_limit = min(prm.max_force_n, prm.max_power_w / speed)
+        target = [self.ref[0], self.ref[1], prm.stand_height_m]
         quat = p.getQuaternionFromEuler([0, 0, self.ref[2]])
-        p.changeConstraint(self.constraint, [self.ref[0], self.ref[1], prm.stand_height_m], quat,
-                           maxForce=self.force_limit, physicsClientId=self.client)
+        if offset is not None:
+            c, s = math.cos(self.ref[2]), math.sin(self.ref[2])
+            target[0] += c * offset.x - s * offset.y
+            target[1] += s * offset.x + c * offset.y
+            quat = p.multiplyTransforms([0, 0, 0], quat, [0, 0, 0], offset.quaternion_xyzw())[1]
+        p.changeConstraint(self.constraint, target, quat, maxForce=self.force_limit, physicsClientId=self.client)
 
     def applied_wrench(self) -> np.ndarray:
         """(5,) last applied constraint row forces as pybullet reports them for the slider: 2 linear (N), 3 angular
         (N·m), in the constraint's frame."""
         return np.asarray(p.getConstraintState(self.constraint, physicsClientId=self.client), dtype=float)
+
+
+def _foot_in_offset_body(foot, hip, pose):
+    """A foot target relative to the hip in the footprint-aligned nominal body, moved into the offset body:
+    body_p = R^T (nominal_p - p_offset), returned relative to the hip again."""
+    r, (ox, oy, oz) = pose
+    px, py, pz = foot[0] + hip[0] - ox, foot[1] + hip[1] - oy, foot[2] + hip[2] - oz
+    return (r[0][0] * px + r[1][0] * py + r[2][0] * pz - hip[0],
+            r[0][1] * px + r[1][1] * py + r[2][1] * pz - hip[1],
+            r[0][2] * px + r[1][2] * py + r[2][2] * pz - hip[2])
 
 
 class TrotGait:
@@ -144,14 +168,49 @@ class TrotGait:
         self.foot_body_xy = {leg: (float((self.hips[leg] + self.nominal[leg])[0]),
                                    float((self.hips[leg] + self.nominal[leg])[1])) for leg in LEGS}
         self.nominal_xyz = {leg: tuple(float(v) for v in self.nominal[leg]) for leg in LEGS}
+        self.hips_xyz = {leg: tuple(float(v) for v in self.hips[leg]) for leg in LEGS}
+        self.stance_target: dict[str, tuple[float, float]] | None = None
 
     def stand_pose(self) -> np.ndarray:
         return np.concatenate([spot_model.leg_ik(leg, self.nominal[leg]) for leg in LEGS])
 
-    def step(self, body_vel: np.ndarray, setpoint: np.ndarray, dt: float) -> np.ndarray:
-        """body_vel, setpoint: body-frame (vx, vy, wz). Returns and applies the (12,) joint targets."""
+    def set_stance(self, feet_xy: dict[str, tuple[float, float]]) -> None:
+        """Step the feet to ``feet_xy`` (per leg, footprint frame, metres): the nominal foot positions move
+        there at STANCE_RATE_M_S while the legs step in place."""
+        self.stance_target = {leg: (float(feet_xy[leg][0]), float(feet_xy[leg][1])) for leg in LEGS}
+
+    def stance_settled(self) -> bool:
+        return self.stance_target is None
+
+    def _step_stance(self, dt: float) -> None:
+        done = True
+        for leg in LEGS:
+            hip = self.hips_xyz[leg]
+            want_x, want_y = self.stance_target[leg][0] - hip[0], self.stance_target[leg][1] - hip[1]
+            nx, ny, nz = self.nominal_xyz[leg]
+            dx, dy = want_x - nx, want_y - ny
+            dist = math.hypot(dx, dy)
+            limit = STANCE_RATE_M_S * dt
+            if dist > limit:
+                dx, dy = dx * limit / dist, dy * limit / dist
+                done = False
+            self.nominal_xyz[leg] = (nx + dx, ny + dy, nz)
+            self.nominal[leg] = np.array(self.nominal_xyz[leg])
+            self.foot_body_xy[leg] = (hip[0] + nx + dx, hip[1] + ny + dy)
+        if done:
+            self.stance_target = None
+
+    def step(self, body_vel: np.ndarray, setpoint: np.ndarray, dt: float,
+             offset: BodyOffset | None = None) -> np.ndarray:
+        """body_vel, setpoint: body-frame (vx, vy, wz). With a body ``offset`` (sim/body_pose.py) the feet are
+        placed in the footprint frame and moved into the offset body's frame before the leg IK. Returns and
+        applies the (12,) joint targets."""
         prm = self.params
-        moving = float(np.abs(setpoint).max()) > 1e-3 or math.hypot(body_vel[0], body_vel[1]) > 0.05
+        stepping = self.stance_target is not None
+        if stepping:
+            self._step_stance(dt)
+        moving = (stepping or float(np.abs(setpoint).max()) > 1e-3
+                  or math.hypot(body_vel[0], body_vel[1]) > 0.05)
         want = 1.0 if moving else 0.0
         self.amplitude += float(np.clip(want - self.amplitude, -prm.ramp_per_s * dt, prm.ramp_per_s * dt))
         speed = min(math.hypot(body_vel[0], body_vel[1]) + 0.3 * abs(body_vel[2]), 1.0)
@@ -166,6 +225,7 @@ class TrotGait:
         # per-call overhead (this runs 4 times per controller tick).
         gait_vel = [min(max(STRIDE_FRACTION * float(body_vel[k]), -abs(setpoint[k])), abs(setpoint[k]))
                     for k in range(3)]
+        pose = None if offset is None else (offset.rotation(), (offset.x, offset.y, offset.z))
         targets = []
         for leg in LEGS:
             foot_x, foot_y = self.foot_body_xy[leg]
@@ -190,6 +250,8 @@ class TrotGait:
             foot = (nominal[0] + self.amplitude * (stride_x * offset),
                     nominal[1] + self.amplitude * (stride_y * offset),
                     nominal[2] + self.amplitude * lift)
+            if pose is not None:
+                foot = _foot_in_offset_body(foot, self.hips_xyz[leg], pose)
             targets.extend(spot_model.leg_ik(leg, foot))
         new_targets = np.array(targets)
         # Feed-forward joint velocity: pybullet's position motor also servoes velocity (to 0 by default), which

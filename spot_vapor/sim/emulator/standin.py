@@ -1,7 +1,9 @@
 """A kinematic stand-in for the simulator with the SimBackend methods, for emulator tests that need no physics.
 
 Holonomic point robot: body velocity commands are held until their duration runs out (then the robot stops, as
-Spot does), accelerations limited; the LiDAR sees a 16 x 900 sweep of a cylinder of radius ``wall_radius_m``
+Spot does), accelerations limited; (x, y, yaw) is its footprint, the body sits at the stand height on it with the
+commanded body offset (sim/body_pose.py, reached at the same rates as the simulator's) and stances are taken at
+once; the LiDAR sees a 16 x 900 sweep of a cylinder of radius ``wall_radius_m``
 around the world origin with intensity 128. Time advances only in ``sleep`` (like the simulator).
 """
 
@@ -12,14 +14,17 @@ import math
 import numpy as np
 
 from spot_vapor.driver.types import NUM_JOINTS, RobotState, Scan
+from spot_vapor.sim.body_pose import BodyOffset, BodyOffsetServo
 
 
 class KinematicStandIn:
     name = "kinematic-stand-in"
 
     def __init__(self, wall_radius_m: float = 12.0, max_speed: float = 1.0, mount_z_m: float = 0.2,
-                 scan_period_s: float = 0.1):
+                 scan_period_s: float = 0.1, stand_height_m: float = 0.5):
         self.t = 0.0
+        self.stand_height_m = stand_height_m
+        self.body_offset = BodyOffsetServo()
         self.x = self.y = self.yaw = 0.0
         self.v = np.zeros(3)
         self.cmd = np.zeros(3)
@@ -60,6 +65,7 @@ class KinematicStandIn:
             self.y += (s * self.v[0] + c * self.v[1]) * dt
             self.yaw = (self.yaw + self.v[2] * dt + math.pi) % (2 * math.pi) - math.pi
             self.t += dt
+            self.body_offset.step(dt)
             if self.t >= self._next_scan:
                 self._make_scan()
 
@@ -84,6 +90,27 @@ class KinematicStandIn:
                           joint_velocity=np.zeros(NUM_JOINTS), joint_load=np.full(NUM_JOINTS, 1.5),
                           foot_contact=np.ones(4, bool), battery_current_a=5.0 + 10 * float(np.abs(self.v).sum()),
                           battery_voltage_v=58.0)
+
+    def set_body_offset(self, offset: BodyOffset) -> None:
+        self.body_offset.set(offset)
+
+    def applied_body_offset(self) -> BodyOffset:
+        return self.body_offset.applied
+
+    def body_pose(self):
+        """World position and (x, y, z, w) orientation of the body: the footprint composed with the offset."""
+        off = self.body_offset.applied
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        qx, qy, qz, qw = off.quaternion_xyzw()
+        hz, hw = math.sin(self.yaw / 2), math.cos(self.yaw / 2)      # footprint yaw, then the offset rotation
+        quat = (hw * qx - hz * qy, hw * qy + hz * qx, hw * qz + hz * qw, hw * qw - hz * qz)
+        return ((self.x + c * off.x - s * off.y, self.y + s * off.x + c * off.y, self.stand_height_m + off.z), quat)
+
+    def set_stance(self, feet_xy) -> None:
+        self.stance = dict(feet_xy)
+
+    def stance_settled(self) -> bool:
+        return True
 
     def read_scan(self):
         return self._scan
