@@ -12,6 +12,11 @@ client must time-sync to command correctly.
 All mutable state is guarded by ``self.lock`` (one RLock): gRPC handlers run on a thread pool, the physics and the
 LiDAR sender on threads of their own, and pybullet is not thread-safe.
 
+Besides velocity commands the body controller carries out SE2 trajectories (a tracking controller stepped with the
+physics, sim/emulator/motion.py), body offsets and their trajectories (the simulator's body servo), stances and
+self-right; it integrates the battery and the odometry metrics. Poses: odom is the simulator's world frame (its
+odometry is perfect) and vision is the same frame.
+
 ``events`` is what the emulator saw, in order (robot time, text), for tests and the log: "power on", "stand",
 "velocity ...", "sit", "safe power off", "lease returned", "estop endpoint deregistered", "time sync" ...
 """
@@ -19,12 +24,16 @@ LiDAR sender on threads of their own, and pybullet is not thread-safe.
 from __future__ import annotations
 
 import itertools
+import math
 import secrets
 import threading
 import time
 from dataclasses import dataclass, field
 
+from spot_vapor.sim.body_pose import BodyOffset, quaternion_to_zxy
+from spot_vapor.sim.config import LocomotionConfig
 from spot_vapor.sim.emulator.faults import FaultSchedule
+from spot_vapor.sim.emulator.motion import Battery, BodyTrajectory, MotionLimits, Se2Goal, track
 
 BODY_RESOURCE = "body"
 TABLET_CLIENT = "tablet (emulated takeover)"
@@ -46,9 +55,23 @@ class EstopEndpointState:
 
 @dataclass
 class CommandRecord:
-    kind: str                         # "stand", "sit", "velocity", "stop", "safe_power_off"
+    kind: str                         # "stand", "sit", "velocity", "stop", "safe_power_off", "se2_trajectory",
+                                      # "stance", "selfright"
     issued: float                     # robot time
-    end_time: float | None = None     # robot time (velocity)
+    end_time: float | None = None     # robot time (velocity, trajectory, stance)
+    goal: Se2Goal | None = None       # se2_trajectory: the goal and its feedback
+    stance_ok: bool = True            # stance: the feet were within reach
+
+
+@dataclass
+class VelocityHold:
+    """The active velocity command: (vx, vy, wz) in odom (``world``) or in the body frame, until end_time."""
+
+    vx: float
+    vy: float
+    wz: float
+    end_time: float
+    world: bool
 
 
 @dataclass
@@ -62,7 +85,7 @@ class LeaseState:
 class EmulatedRobot:
     def __init__(self, sim, *, clock_offset_s: float = 0.0, faults=(), external_estop: bool = False,
                  max_command_duration_s: float = 5.0, physics_dt_s: float = 0.02, lease_stale_s: float = 10.0,
-                 log=None):
+                 locomotion: LocomotionConfig | None = None, log=None):
         self.sim = sim
         self.lock = threading.RLock()
         self.clock_offset_s = float(clock_offset_s)
@@ -81,6 +104,15 @@ class EmulatedRobot:
         self._ids = itertools.count(1)
         self.commands: dict[int, CommandRecord] = {}
         self.velocity_end_time: float | None = None
+        self.velocity_hold: VelocityHold | None = None
+        self.mobility_command_id = 0      # the newest mobility command: older ones are overridden
+        self.se2_goal: Se2Goal | None = None
+        self.body_trajectory: BodyTrajectory | None = None
+        loco = locomotion or LocomotionConfig()
+        self.limits = MotionLimits(loco.max_vx, loco.max_vy, loco.max_wz, loco.max_linear_accel,
+                                   loco.max_angular_accel)
+        self.battery = Battery()
+        self.run_id = secrets.token_hex(4)  # new every run: time-sync clock identifiers carry it
         self.last_scan = None             # the Scan the point-cloud service and the VLP-16 sender serve
         self.last_scan_robot_time = 0.0   # robot time at which last_scan came out of the simulator
         self.scan_frozen = False
@@ -145,7 +177,9 @@ class EmulatedRobot:
                 # slower than real time never stretches a command beyond it.
                 if self.velocity_end_time is not None and self.robot_time() >= self.velocity_end_time:
                     self.velocity_end_time = None
+                    self.velocity_hold = None
                     self.sim.stop()
+                self._control(self.physics_dt_s)
                 if not self.scan_frozen:
                     scan = self.sim.read_scan()
                     if scan is not None and (self.last_scan is None or scan.time_s != self.last_scan.time_s):
@@ -215,7 +249,59 @@ class EmulatedRobot:
     # ---- motion ---------------------------------------------------------------------------------------------------
     def _halt(self) -> None:
         self.velocity_end_time = None
+        self.velocity_hold = None
+        self.se2_goal = None
         self.sim.stop()
+
+    # ---- poses and the controller tick -------------------------------------------------------------------------
+    def body_pose(self):
+        """((x, y, z), (qx, qy, qz, qw)) of the body in odom."""
+        with self.lock:
+            return self.sim.body_pose()
+
+    def footprint(self) -> tuple[float, float, float]:
+        """Planar (x, y, yaw) of the footprint in odom: the body pose less the applied body offset."""
+        with self.lock:
+            (x, y, _), quat = self.sim.body_pose()
+            off = self.sim.applied_body_offset()
+        yaw = quaternion_to_zxy(quat)[0] - off.yaw
+        c, s = math.cos(yaw), math.sin(yaw)
+        return x - (c * off.x - s * off.y), y - (s * off.x + c * off.y), yaw
+
+    def _control(self, dt: float) -> None:
+        """Every physics tick (lock held): body trajectory, SE2 tracking, world-frame velocity, battery."""
+        now = self.robot_time()
+        if self.body_trajectory is not None:
+            self.sim.set_body_offset(self.body_trajectory.offset_at(now))
+            if self.body_trajectory.done(now):
+                self.body_trajectory = None
+        state = self.sim.read_state()
+        fp = None
+        if self.se2_goal is not None and self.standing:
+            fp = self.footprint()
+            vx, vy, wz = track(self.se2_goal, fp, (state.vx, state.vy, state.wz), now, self.limits)
+            if vx or vy or wz:
+                self.sim.send_velocity(vx, vy, wz, 0.2)
+            else:
+                self.sim.stop()
+            if self.se2_goal.timed_out:
+                self.se2_goal = None
+        hold = self.velocity_hold
+        if hold is not None and self.standing and now < hold.end_time:
+            self.sim.send_velocity(*self._in_footprint(hold, fp), min(hold.end_time - now,
+                                                                      self.max_command_duration_s))
+        fp = fp or self.footprint()
+        self.battery.step(dt, state.battery_current_a, state.battery_voltage_v, fp,
+                          math.hypot(state.vx, state.vy), self.motors_on)
+
+    def _in_footprint(self, hold: VelocityHold, fp=None) -> tuple[float, float, float]:
+        """A held velocity in the simulator's command frame (the footprint's)."""
+        if hold.world:
+            yaw = (fp or self.footprint())[2]
+        else:
+            yaw = -self.sim.applied_body_offset().yaw       # body -> footprint
+        c, s = math.cos(yaw), math.sin(yaw)
+        return c * hold.vx + s * hold.vy, -s * hold.vx + c * hold.vy, hold.wz
 
     def power_on(self) -> str | None:
         """None on success, else the reason (E-Stopped)."""
@@ -237,34 +323,80 @@ class EmulatedRobot:
                 self.motors_on = False
                 self.event("safe power off" if safe else "power off")
 
-    def stand(self) -> None:
+    def stand(self, body: BodyTrajectory | None = None) -> None:
+        """Stand (stopping any motion), the body following ``body`` (None: the nominal pose)."""
         with self.lock:
+            self._halt()
+            if not self.standing:
+                self.sim.stand()
+                self.standing = True
+            self._set_body(body)
+            self.event("stand" if body is None else "stand with body offset")
+
+    def body_settled(self) -> bool:
+        """The body has reached the offset it was given (no body trajectory running)."""
+        with self.lock:
+            return self.body_trajectory is None and self.sim.body_offset.settled(1e-3)
+
+    def _set_body(self, body: BodyTrajectory | None) -> None:
+        self.body_trajectory = body
+        if body is None:
+            self.sim.set_body_offset(BodyOffset())
+
+    def _ensure_standing(self, why: str) -> None:
+        if not self.standing:       # a sitting Spot stands up to walk
             self.sim.stand()
             self.standing = True
-            self.event("stand")
+            self.event(f"stand (for {why})")
 
     def sit(self) -> None:
         with self.lock:
             self._halt()
+            self._set_body(None)
             self.standing = False
             self.event("sit")
+
+    def se2_trajectory(self, goal: Se2Goal, body: BodyTrajectory | None = None) -> None:
+        with self.lock:
+            self._ensure_standing("a trajectory command")
+            self._halt()
+            self._set_body(body)
+            self.se2_goal = goal
+            x, y, yaw = goal.final
+            self.event(f"trajectory to {x:.2f} {y:.2f} {yaw:.2f} by {goal.end_time - self.robot_time():.1f} s")
+
+    def stance(self, feet_xy: dict[str, tuple[float, float]], body: BodyTrajectory | None = None) -> None:
+        """Step the feet to ``feet_xy`` (footprint frame)."""
+        with self.lock:
+            self._ensure_standing("a stance command")
+            self._halt()
+            self._set_body(body)
+            self.sim.set_stance(feet_xy)
+            self.event("stance")
 
     def stop(self) -> None:
         with self.lock:
             self._halt()
             self.event("stop")
 
-    def velocity(self, vx: float, vy: float, wz: float, end_time: float) -> None:
-        """Honour a body velocity until ``end_time`` (robot time); the caller checked expiry and distance."""
+    def velocity(self, vx: float, vy: float, wz: float, end_time: float, world: bool = False,
+                 body: BodyTrajectory | None = None) -> None:
+        """Honour a velocity until ``end_time`` (robot time), in odom (``world``) or the body frame; the caller
+        checked expiry and distance. A body-frame velocity with the body at its nominal yaw goes to the simulator
+        once; any other is re-expressed in the footprint frame every physics tick."""
         with self.lock:
-            if not self.standing:       # a sitting Spot stands up to walk
-                self.sim.stand()
-                self.standing = True
-                self.event("stand (for a velocity command)")
+            self._ensure_standing("a velocity command")
+            self.se2_goal = None
+            self._set_body(body)
             duration = end_time - self.robot_time()
             self.velocity_end_time = end_time
-            self.sim.send_velocity(vx, vy, wz, max(duration, 0.0))
-            self.events.append((self.robot_time(), f"velocity {vx:.2f} {vy:.2f} {wz:.2f} for {duration:.2f} s"))
+            hold = VelocityHold(vx, vy, wz, end_time, world)
+            static = not world and body is None and self.sim.applied_body_offset().yaw == 0.0
+            self.velocity_hold = None if static else hold
+            self.sim.send_velocity(*(hold.vx, hold.vy, hold.wz) if static else self._in_footprint(hold),
+                                   max(duration, 0.0))
+            self.events.append((self.robot_time(), f"velocity {vx:.2f} {vy:.2f} {wz:.2f} "
+                                                   f"{'odom' if world else 'body'} for {duration:.2f} s"))
 
     # ---- lease ------------------------------------------------------------------------------------------------------
     def lease_check(self, epoch: str, sequence0: int) -> str:

@@ -33,6 +33,14 @@ def timestamp_s(ts) -> float:
     return ts.seconds + ts.nanos * 1e-9
 
 
+def duration_s(d) -> float:
+    return d.seconds + d.nanos * 1e-9
+
+
+class InvalidRequest(Exception):
+    """Raised by a handler: the response header says CODE_INVALID_REQUEST with this message."""
+
+
 def rpc(response_type):
     """Decorate a servicer method ``fn(self, request, response, context)``: builds the response, fills its header."""
 
@@ -44,6 +52,9 @@ def rpc(response_type):
             try:
                 fn(self, request, response, context)
                 code, message = header_pb2.CommonError.CODE_OK, ""
+            except InvalidRequest as exc:
+                response = response_type()
+                code, message = header_pb2.CommonError.CODE_INVALID_REQUEST, str(exc)
             except Exception as exc:  # a bug or a simulator refusal: answer like a robot would, and say it
                 response = response_type()
                 code, message = header_pb2.CommonError.CODE_INTERNAL_SERVER_ERROR, f"{type(exc).__name__}: {exc}"
