@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from bosdyn.api import point_cloud_pb2, point_cloud_service_pb2_grpc
+from bosdyn.client.math_helpers import Quat, SE3Pose
 
 from spot_vapor.sim.emulator.services.common import rpc, set_timestamp
 from spot_vapor.sim.emulator.services.robot_state import SENSOR_FRAME, fill_snapshot
@@ -38,11 +39,12 @@ class PointCloudServicer(point_cloud_service_pb2_grpc.PointCloudServiceServicer)
                 continue
             with robot.lock:
                 scan, scan_time = robot.last_scan, robot.last_scan_robot_time
-                state = robot.sim.read_state()
+                body_pose = robot.sim.body_pose()
             cloud = out.point_cloud
             self._source(cloud.source)
             set_timestamp(cloud.source.acquisition_time, scan_time)
-            fill_snapshot(cloud.source.transforms_snapshot, state.x, state.y, state.yaw, sensor_z=self.mount_z_m)
+            fill_snapshot(cloud.source.transforms_snapshot, body_pose,
+                          [(SENSOR_FRAME, SE3Pose(0.0, 0.0, self.mount_z_m, Quat()))])
             xyz = np.zeros((0, 3), np.float32) if scan is None else scan.points[:, :3].astype(np.float32).copy()
             xyz[:, 2] -= self.mount_z_m
             cloud.num_points = len(xyz)
