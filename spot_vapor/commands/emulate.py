@@ -1,7 +1,8 @@
 """`spot-vapor emulate`: serve the Spot API on 127.0.0.1, backed by the PyBullet simulator.
 
 Prints one ready line when it serves (tests parse it):
-    emulator ready: address 127.0.0.1 port 45123 ca /tmp/spot-vapor-emulator-45123-ca.pem velodyne-port 2368
+    emulator ready: address 127.0.0.1 port 45123 ca /tmp/spot-vapor-emulator-45123-ca.pem velodyne-port 2368 \
+        data-buffer /tmp/spot-vapor-emulator-45123-data-buffer.jsonl
 then one line per robot event (login, lease, power, stand, sit, faults, E-Stop ...; never credentials). Runs until
 Ctrl-C / SIGTERM, or ``--duration`` seconds. Credentials it accepts: its own BOSDYN_CLIENT_USERNAME /
 BOSDYN_CLIENT_PASSWORD environment, default user / password.
@@ -25,13 +26,18 @@ def add_arguments(parser):
                         help="write the CA certificate here (default: spot-vapor-emulator-<port>-ca.pem in the temp "
                              "directory)")
     parser.add_argument("--fault", action="append", default=[], metavar="KIND@T",
-                        help="inject a fault T seconds after serving: lease-takeover, estop, drop, stale-scan "
-                             "(repeatable)")
+                        help="inject a fault T seconds after the motors were first powered on: lease-takeover, "
+                             "estop, drop, stale-scan (repeatable)")
     parser.add_argument("--clock-offset", type=float, default=0.0, metavar="S",
                         help="robot clock minus host clock, seconds (the client must time-sync)")
     parser.add_argument("--external-estop", action="store_true",
                         help="emulate an operator E-Stop endpoint that is registered and released "
                              "(default: none, so clients need --software-estop)")
+    parser.add_argument("--data-buffer-out", default=None, metavar="PATH",
+                        help="append operator comments and text messages here (default: "
+                             "spot-vapor-emulator-<port>-data-buffer.jsonl beside the CA file)")
+    parser.add_argument("--image-size", default="320x240", metavar="WxH",
+                        help="size of the rendered camera images (default 320x240; each render pauses the physics)")
     parser.add_argument("--kinematic", action="store_true",
                         help="use the kinematic stand-in instead of PyBullet (fast; no world physics)")
     parser.add_argument("--seed", type=int, default=None, help="simulator seed (default: config seed)")
@@ -49,17 +55,24 @@ def main(args) -> int:
     except FaultSpecError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    try:
+        width, height = (int(v) for v in args.image_size.lower().split("x"))
+        if not (16 <= width <= 1280 and 16 <= height <= 960):
+            raise ValueError
+    except ValueError:
+        print(f"error: --image-size {args.image_size!r}: expected WxH, 16x16 to 1280x960", file=sys.stderr)
+        return 2
     config = load_config(args.config)
     seed = args.seed if args.seed is not None else config.seed
     if args.kinematic:
         from spot_vapor.sim.emulator.standin import KinematicStandIn
 
-        sim = KinematicStandIn(mount_z_m=config.sim.lidar.mount_z_m)
+        sim = KinematicStandIn(mount_z_m=config.sim.lidar.mount_z_m, stand_height_m=config.sim.drive.stand_height_m)
     else:
         from spot_vapor.driver.sim_backend import SimBackend
         from spot_vapor.sim.world import load_world, resolve_world
 
-        sim = SimBackend(load_world(resolve_world(args.world)), config.sim, seed=seed)
+        sim = SimBackend(load_world(resolve_world(args.world)), config.sim, seed=seed, visuals=True)
     options = EmulatorOptions(
         port=args.port,
         velodyne_port=None if args.velodyne_port < 0 else args.velodyne_port,
@@ -71,6 +84,9 @@ def main(args) -> int:
         password=os.environ.get("BOSDYN_CLIENT_PASSWORD", "password"),
         lidar_mount_z_m=config.sim.lidar.mount_z_m,
         max_command_duration_s=config.sim.locomotion.max_command_duration_s,
+        locomotion=config.sim.locomotion,
+        data_buffer_out=args.data_buffer_out,
+        image_size=(width, height),
     )
 
     def log(text: str) -> None:
@@ -86,7 +102,7 @@ def main(args) -> int:
     try:
         server.start()
         print(f"emulator ready: address 127.0.0.1 port {server.port} ca {server.ca_path} velodyne-port "
-              f"{args.velodyne_port}", flush=True)
+              f"{args.velodyne_port} data-buffer {server.data_buffer_path}", flush=True)
         deadline = None if args.duration is None else time.monotonic() + args.duration
         while not done.wait(0.2):
             if deadline is not None and time.monotonic() >= deadline:

@@ -2,7 +2,7 @@
 simulator (anything with the SimBackend methods), plus the VLP-16 UDP stream.
 
     server = EmulatorServer(sim, EmulatorOptions(port=0, ca_out="/tmp/ca.pem"))
-    server.start()          # -> server.port, server.ca_path
+    server.start()          # -> server.port, server.ca_path, server.data_buffer_path
     ...
     server.stop()
 
@@ -19,18 +19,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import grpc
-from bosdyn.api import (auth_service_pb2_grpc, directory_service_pb2_grpc, estop_service_pb2_grpc,
-                        lease_service_pb2_grpc, point_cloud_service_pb2_grpc, power_service_pb2_grpc,
-                        robot_command_service_pb2_grpc, robot_id_service_pb2_grpc, robot_state_service_pb2_grpc,
-                        time_sync_service_pb2_grpc)
+from bosdyn.api import (auth_service_pb2_grpc, data_buffer_service_pb2_grpc, directory_service_pb2_grpc,
+                        estop_service_pb2_grpc, image_service_pb2_grpc, lease_service_pb2_grpc,
+                        point_cloud_service_pb2_grpc, power_service_pb2_grpc, robot_command_service_pb2_grpc,
+                        robot_id_service_pb2_grpc, robot_state_service_pb2_grpc, time_sync_service_pb2_grpc)
 
 from spot_vapor.sim.emulator import tls
 from spot_vapor.sim.emulator.faults import Fault
 from spot_vapor.sim.emulator.robot import EmulatedRobot
+from spot_vapor.sim.config import LocomotionConfig
 from spot_vapor.sim.emulator.services.common import Gate
+from spot_vapor.sim.emulator.services.data_buffer import DataBufferLog, DataBufferServicer
 from spot_vapor.sim.emulator.services.estop import EstopServicer
 from spot_vapor.sim.emulator.services.identity import (AUTHORITIES, AuthServicer, DirectoryServicer,
                                                        RobotIdServicer)
+from spot_vapor.sim.emulator.services.image import ImageServicer
 from spot_vapor.sim.emulator.services.lease import LeaseServicer
 from spot_vapor.sim.emulator.services.point_cloud import PointCloudServicer
 from spot_vapor.sim.emulator.services.power import PowerServicer
@@ -53,8 +56,12 @@ class EmulatorOptions:
     external_estop: bool = False        # emulate an operator's E-Stop endpoint that is already checking in
     username: str = "user"
     password: str = field(default="password", repr=False)
+    data_buffer_out: str | None = None  # the data-buffer log; None: spot-vapor-emulator-<port>-data-buffer.jsonl
+                                        # beside the CA file
     lidar_mount_z_m: float = 0.20
     max_command_duration_s: float = 5.0
+    locomotion: LocomotionConfig | None = None   # the simulator's velocity limits (trajectory tracking)
+    image_size: tuple[int, int] = (320, 240)     # rendered camera images, width x height
     workers: int = 16
 
 
@@ -63,9 +70,12 @@ class EmulatorServer:
         self.options = options
         self.robot = EmulatedRobot(sim, clock_offset_s=options.clock_offset_s, faults=options.faults,
                                    external_estop=options.external_estop,
-                                   max_command_duration_s=options.max_command_duration_s, log=log)
+                                   max_command_duration_s=options.max_command_duration_s,
+                                   locomotion=options.locomotion, log=log)
         self.port: int | None = None
         self.ca_path: Path | None = None
+        self.data_buffer_path: Path | None = None
+        self._data_buffer: DataBufferLog | None = None
         self._server: grpc.Server | None = None
         self._sender: Vlp16Sender | None = None
 
@@ -85,12 +95,18 @@ class EmulatorServer:
         robot_command_service_pb2_grpc.add_RobotCommandServiceServicer_to_server(RobotCommandServicer(robot), server)
         point_cloud_service_pb2_grpc.add_PointCloudServiceServicer_to_server(
             PointCloudServicer(robot, o.lidar_mount_z_m), server)
+        image_service_pb2_grpc.add_ImageServiceServicer_to_server(ImageServicer(robot, *o.image_size), server)
         credentials = grpc.ssl_server_credentials([(material.server_key_pem, material.server_cert_pem)])
         self.port = server.add_secure_port(f"{HOST}:{o.port}", credentials)
         # Default CA file named after the port, so that emulators running side by side never share one.
         self.ca_path = tls.write_ca(o.ca_out or os.path.join(tempfile.gettempdir(),
                                                              f"spot-vapor-emulator-{self.port}-ca.pem"),
                                     material.ca_cert_pem)
+        self.data_buffer_path = Path(o.data_buffer_out or self.ca_path.parent
+                                     / f"spot-vapor-emulator-{self.port}-data-buffer.jsonl")
+        self._data_buffer = DataBufferLog(self.data_buffer_path)
+        data_buffer_service_pb2_grpc.add_DataBufferServiceServicer_to_server(
+            DataBufferServicer(robot, self._data_buffer), server)
         robot.start()
         server.start()
         self._server = server
@@ -110,6 +126,8 @@ class EmulatorServer:
             self._sender.close()
         if self._server:
             self._server.stop(grace=0.5).wait(timeout=5.0)
+        if self._data_buffer:
+            self._data_buffer.close()
         self.robot.close()
 
     def __enter__(self):

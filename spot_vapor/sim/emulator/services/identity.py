@@ -22,6 +22,8 @@ SERVICES = (
     ("robot-state", "bosdyn.api.RobotStateService", "state.spot.robot"),
     ("robot-command", "bosdyn.api.RobotCommandService", "command.spot.robot"),
     ("velodyne-point-cloud", "bosdyn.api.PointCloudService", "velodyne-point-cloud.spot.robot"),
+    ("image", "bosdyn.api.ImageService", "api.spot.robot"),
+    ("data-buffer", "bosdyn.api.DataBufferService", "api.spot.robot"),
 )
 AUTHORITIES = sorted({authority for _, _, authority in SERVICES})
 
