@@ -64,6 +64,7 @@ def main(args) -> int:
         return 2
     config = load_config(args.config)
     seed = args.seed if args.seed is not None else config.seed
+    renderer = None
     if args.kinematic:
         from spot_vapor.sim.emulator.standin import KinematicStandIn
 
@@ -72,7 +73,11 @@ def main(args) -> int:
         from spot_vapor.driver.sim_backend import SimBackend
         from spot_vapor.sim.world import load_world, resolve_world
 
-        sim = SimBackend(load_world(resolve_world(args.world)), config.sim, seed=seed, visuals=True)
+        from spot_vapor.sim.emulator.renderer import RenderWorker
+
+        world = load_world(resolve_world(args.world))
+        sim = SimBackend(world, config.sim, seed=seed)
+        renderer = RenderWorker(world, config.sim, seed)
     options = EmulatorOptions(
         port=args.port,
         velodyne_port=None if args.velodyne_port < 0 else args.velodyne_port,
@@ -87,6 +92,7 @@ def main(args) -> int:
         locomotion=config.sim.locomotion,
         data_buffer_out=args.data_buffer_out,
         image_size=(width, height),
+        renderer=renderer,
     )
 
     def log(text: str) -> None:

@@ -62,6 +62,7 @@ class EmulatorOptions:
     max_command_duration_s: float = 5.0
     locomotion: LocomotionConfig | None = None   # the simulator's velocity limits (trajectory tracking)
     image_size: tuple[int, int] = (320, 240)     # rendered camera images, width x height
+    renderer: object | None = None               # a RenderWorker (renders in its own process); None: in-process
     workers: int = 16
 
 
@@ -95,7 +96,8 @@ class EmulatorServer:
         robot_command_service_pb2_grpc.add_RobotCommandServiceServicer_to_server(RobotCommandServicer(robot), server)
         point_cloud_service_pb2_grpc.add_PointCloudServiceServicer_to_server(
             PointCloudServicer(robot, o.lidar_mount_z_m), server)
-        image_service_pb2_grpc.add_ImageServiceServicer_to_server(ImageServicer(robot, *o.image_size), server)
+        image_service_pb2_grpc.add_ImageServiceServicer_to_server(
+            ImageServicer(robot, *o.image_size, renderer=o.renderer), server)
         credentials = grpc.ssl_server_credentials([(material.server_key_pem, material.server_cert_pem)])
         self.port = server.add_secure_port(f"{HOST}:{o.port}", credentials)
         # Default CA file named after the port, so that emulators running side by side never share one.
@@ -128,6 +130,8 @@ class EmulatorServer:
             self._server.stop(grace=0.5).wait(timeout=5.0)
         if self._data_buffer:
             self._data_buffer.close()
+        if self.options.renderer is not None:
+            self.options.renderer.close()
         self.robot.close()
 
     def __enter__(self):

@@ -6,9 +6,11 @@ ListImageSources and in every response's source) at a mount pose on the body lik
 looking ahead and down; the side and back cameras looking out and down); its optical frame has z along the optical
 axis, x right, y down. The shot's transforms snapshot holds the robot's frames and body_tform_<camera frame>.
 
-Rendering (``sim.render_camera``: PyBullet's TinyRenderer) happens on request only, at ``width`` x ``height``, one
-render serving a camera's visual and depth image while the simulator's time has not moved on. It holds the robot's
-lock (PyBullet is not thread-safe), so each render is a pause of the physics thread: keep images small.
+Rendering (PyBullet's TinyRenderer) happens on request only, at ``width`` x ``height``, one render serving a
+camera's visual and depth image while the simulator's time has not moved on. With a ``renderer``
+(sim/emulator/renderer.RenderWorker, what ``spot-vapor emulate`` uses) it runs in a process of its own from the
+robot's pose and joint angles, so the physics and the other RPCs go on meanwhile; without one the simulator's own
+``render_camera`` renders under the robot's lock, pausing the physics thread for the render.
 
 Formats: visual PIXEL_FORMAT_GREYSCALE_U8 (a Spot's fisheye cameras are greyscale; the default) or RGB_U8, as
 FORMAT_JPEG (the default; quality_percent, default 75) or FORMAT_RAW; depth PIXEL_FORMAT_DEPTH_U16 in millimetres
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import io
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,10 +74,11 @@ SOURCES = {s.name: s for cam in CAMERAS for s in (SourceInfo(f"{cam}_fisheye_ima
 
 
 class ImageServicer(image_service_pb2_grpc.ImageServiceServicer):
-    def __init__(self, robot, width: int = 320, height: int = 240):
-        self.robot, self.width, self.height = robot, int(width), int(height)
+    def __init__(self, robot, width: int = 320, height: int = 240, renderer=None):
+        self.robot, self.width, self.height, self.renderer = robot, int(width), int(height), renderer
         self.focal = (self.height / 2) / math.tan(math.radians(FOV_Y_DEG) / 2)
         self._cache: dict[str, tuple[float, float, object, np.ndarray, np.ndarray]] = {}
+        self._cache_lock = threading.Lock()
 
     def _source(self, proto, info: SourceInfo) -> None:
         proto.name = info.name
@@ -97,16 +101,23 @@ class ImageServicer(image_service_pb2_grpc.ImageServiceServicer):
         robot = self.robot
         with robot.lock:
             sim_time = robot.sim.now()
-            hit = self._cache.get(camera)
+            with self._cache_lock:
+                hit = self._cache.get(camera)
             if hit is not None and hit[0] == sim_time:
                 return hit[1:]
+            when = robot.robot_time()
             (x, y, z), (qx, qy, qz, qw) = body_pose = robot.sim.body_pose()
+            joints = robot.sim.read_state().joint_position if self.renderer is not None else None
             world_t_cam = SE3Pose(x, y, z, Quat(w=qw, x=qx, y=qy, z=qz)) * CAMERAS[camera]
             rot = world_t_cam.rot
-            rgb, depth = robot.sim.render_camera((world_t_cam.x, world_t_cam.y, world_t_cam.z),
-                                                 (rot.x, rot.y, rot.z, rot.w), self.width, self.height, FOV_Y_DEG,
-                                                 NEAR_M, FAR_M)
-            entry = (sim_time, robot.robot_time(), body_pose, rgb, depth)
+            view = ((world_t_cam.x, world_t_cam.y, world_t_cam.z), (rot.x, rot.y, rot.z, rot.w), self.width,
+                    self.height, FOV_Y_DEG, NEAR_M, FAR_M)
+            if self.renderer is None:
+                rgb, depth = robot.sim.render_camera(*view)
+        if self.renderer is not None:
+            rgb, depth = self.renderer.render(body_pose, joints, *view)
+        entry = (sim_time, when, body_pose, rgb, depth)
+        with self._cache_lock:
             self._cache[camera] = entry
         return entry[1:]
 
@@ -143,7 +154,7 @@ class ImageServicer(image_service_pb2_grpc.ImageServiceServicer):
         if not 0.0 < ratio <= 1.0:
             out.status = Status.STATUS_UNSUPPORTED_RESIZE_RATIO_REQUESTED
             return
-        if not hasattr(self.robot.sim, "render_camera"):
+        if self.renderer is None and not hasattr(self.robot.sim, "render_camera"):
             out.status = Status.STATUS_IMAGE_DATA_ERROR
             return
         when, body_pose, rgb, depth = self._render(info.camera)
