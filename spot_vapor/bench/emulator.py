@@ -11,6 +11,12 @@ Keys (medians over repeats of the same run):
     loop_hz         achieved tick rate of run_trial (dwa) at control.rate_hz = 20 against the emulator
     loop_tick_ms    median tick compute time in that run
     vlp16_encode_ms, vlp16_decode_ms   one 16 x 900 sweep through driver/vlp16.py (emulator / backend side)
+    lidar_hz        distinct VLP-16 sweeps per second seen by read_scan() over 2 s
+    image_ms        {source: GetImage latency} for every image source, one source a call (default format: JPEG
+                    for the fisheye images, RAW depth), rendered in the emulator's render process
+    image_size      the emulator's rendered image size (cols x rows)
+    loop_hz_images, loop_tick_ms_images, lidar_hz_images   the same loop and LiDAR rate while another client
+                    pulls images at IMAGE_PULL_HZ, cycling through the sources; image_pull_hz is the rate it got
 """
 
 from __future__ import annotations
@@ -21,11 +27,13 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 import numpy as np
 
 PASSWORD = "bench-password"
+IMAGE_PULL_HZ = 5.0
 
 
 def _free_udp_port() -> int:
@@ -43,10 +51,55 @@ def _median_ms(fn, n: int) -> float:
     return float(np.median(times))
 
 
-def run(quick: bool = False) -> dict:
-    from spot_vapor.config import load_config
+def _lidar_hz(backend, seconds: float = 2.0) -> float:
+    """Distinct VLP-16 sweeps per second that read_scan() returns, polled every 20 ms."""
+    times = set()
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        scan = backend.read_scan()
+        if scan is not None and scan.source == "vlp16-udp":
+            times.add(scan.time_s)
+        time.sleep(0.02)
+    return len(times) / seconds
+
+
+class _ImagePuller(threading.Thread):
+    """Pulls one image at a time at ``rate_hz`` through its own SDK client, cycling through ``sources``."""
+
+    def __init__(self, image_client, sources, rate_hz: float):
+        super().__init__(name="bench-image-puller", daemon=True)
+        self.client, self.sources, self.period = image_client, list(sources), 1.0 / rate_hz
+        self.done = threading.Event()
+        self.count, self.started = 0, None
+
+    def run(self):
+        self.started = time.monotonic()
+        next_at = self.started
+        while not self.done.is_set():
+            self.client.get_image_from_sources([self.sources[self.count % len(self.sources)]])
+            self.count += 1
+            next_at += self.period
+            self.done.wait(max(0.0, next_at - time.monotonic()))
+
+    def rate(self) -> float:
+        return self.count / (time.monotonic() - self.started) if self.started else 0.0
+
+
+def _loop(backend, config, quick: bool, prefix: str, result: dict) -> None:
     from spot_vapor.control.loop import run_trial
     from spot_vapor.control.scorers import make_scorer
+
+    trial = run_trial(backend, (3.0 if quick else 6.0, 0.0), make_scorer("dwa", config, None), config,
+                      stand=False, handle_signals=False, plot=False)
+    result[f"loop_hz{prefix}"] = trial.ticks / trial.time_s if trial.time_s and trial.time_s > 0 else None
+    result[f"loop_tick_ms{prefix}"] = float(np.median(trial.tick_ms)) if trial.tick_ms else None
+    result[f"loop_outcome{prefix}"] = trial.outcome
+
+
+def run(quick: bool = False) -> dict:
+    import bosdyn.client
+
+    from spot_vapor.config import load_config
     from spot_vapor.driver.spot_backend import SpotBackend
     from spot_vapor.driver.spot_config import SpotBackendConfig
 
@@ -81,8 +134,9 @@ def run(quick: bool = False) -> dict:
         if port is None:
             raise RuntimeError("the emulator did not start")
         os.environ.update(BOSDYN_CLIENT_USERNAME="bench", BOSDYN_CLIENT_PASSWORD=PASSWORD)
+        # The backend takes its real-robot settings from the config when it has them: the UDP port goes there.
+        config = load_config(overrides={"control.rate_hz": 20.0, "real.velodyne_port": vport})
         real = SpotBackendConfig(velodyne_port=vport)
-        config = load_config(overrides={"control.rate_hz": 20.0})
         result: dict = {"repeats": repeats, **codec}
         with SpotBackend(config, "127.0.0.1", port=port, ca_path=ca, software_estop=True, real=real,
                          log=lambda s: None) as backend:
@@ -97,12 +151,35 @@ def run(quick: bool = False) -> dict:
                     ages.append((time.time() - scan.time_s) * 1e3)
                 time.sleep(0.02)
             result["vlp16_age_ms"] = float(np.median(ages)) if ages else None
-            trial = run_trial(backend, (3.0 if quick else 6.0, 0.0), make_scorer("dwa", config, None), config,
-                              stand=False, handle_signals=False, plot=False)
-            result["loop_hz"] = trial.ticks / trial.time_s if trial.time_s and trial.time_s > 0 else None
-            result["loop_tick_ms"] = float(np.median(trial.tick_ms)) if trial.tick_ms else None
-            result["loop_outcome"] = trial.outcome
+            result["lidar_hz"] = _lidar_hz(backend)
+            _loop(backend, config, quick, "", result)
             result["loop_rate_target_hz"] = 20.0
+            # Images through a client of their own (another program on the robot's network, as a viewer would be).
+            sdk = bosdyn.client.create_standard_sdk("spot-vapor-bench-images", cert_resource_glob=ca)
+            viewer = sdk.create_robot("127.0.0.1")
+            viewer.update_secure_channel_port(port)
+            viewer.authenticate("bench", PASSWORD, timeout=5)
+            images = viewer.ensure_client("image")
+            sources = [src.name for src in images.list_image_sources()]
+            first = images.get_image_from_sources([sources[0]])[0].shot.image   # waits for the render process
+            result["image_size"] = f"{first.cols}x{first.rows}"
+            per_source: dict[str, list[float]] = {name: [] for name in sources}
+            for _ in range(3 if quick else 8):
+                for name in sources:
+                    t = time.perf_counter()
+                    images.get_image_from_sources([name])
+                    per_source[name].append((time.perf_counter() - t) * 1e3)
+            result["image_ms"] = {name: float(np.median(v)) for name, v in per_source.items()}
+            puller = _ImagePuller(images, sources, IMAGE_PULL_HZ)
+            puller.start()
+            try:
+                result["lidar_hz_images"] = _lidar_hz(backend)
+                _loop(backend, config, quick, "_images", result)
+            finally:
+                puller.done.set()
+                puller.join(timeout=10)
+            result["image_pull_hz"] = puller.rate()
+            result["image_pull_target_hz"] = IMAGE_PULL_HZ
         return result
     finally:
         for k, v in old_env.items():
