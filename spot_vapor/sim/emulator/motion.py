@@ -22,10 +22,10 @@ from dataclasses import dataclass, fields
 
 from spot_vapor.sim.body_pose import BodyOffset
 
-AT_GOAL_M, AT_GOAL_RAD = 0.05, 0.05          # within these the robot is at the goal
+AT_GOAL_M, AT_GOAL_RAD = 0.02, 0.02          # within these the robot is at the goal
 HOLD_M, HOLD_RAD = 0.01, 0.01                # ... and keeps closing in until within these
 NEAR_GOAL_M, NEAR_GOAL_RAD = 0.25, 0.25      # within these it is doing its final positioning
-SETTLED_M_S, SETTLED_RAD_S = 0.05, 0.05      # body speeds below which it has settled
+SETTLED_M_S, SETTLED_RAD_S = 0.02, 0.02      # body speeds below which it has settled
 BRAKING_MARGIN = 0.7                         # plan to brake with this fraction of the acceleration limit
 
 

@@ -105,7 +105,7 @@ class EmulatedRobot:
         self.commands: dict[int, CommandRecord] = {}
         self.velocity_end_time: float | None = None
         self.velocity_hold: VelocityHold | None = None
-        self.mobility_command_id = 0      # the newest mobility command: older ones are overridden
+        self.active_command_id = 0        # the newest command: the mobility commands before it are overridden
         self.se2_goal: Se2Goal | None = None
         self.body_trajectory: BodyTrajectory | None = None
         loco = locomotion or LocomotionConfig()
@@ -340,8 +340,7 @@ class EmulatedRobot:
 
     def _set_body(self, body: BodyTrajectory | None) -> None:
         self.body_trajectory = body
-        if body is None:
-            self.sim.set_body_offset(BodyOffset())
+        self.sim.set_body_offset(BodyOffset() if body is None else body.offset_at(self.robot_time()))
 
     def _ensure_standing(self, why: str) -> None:
         if not self.standing:       # a sitting Spot stands up to walk
@@ -395,8 +394,8 @@ class EmulatedRobot:
             self.velocity_hold = None if static else hold
             self.sim.send_velocity(*(hold.vx, hold.vy, hold.wz) if static else self._in_footprint(hold),
                                    max(duration, 0.0))
-            self.events.append((self.robot_time(), f"velocity {vx:.2f} {vy:.2f} {wz:.2f} "
-                                                   f"{'odom' if world else 'body'} for {duration:.2f} s"))
+            self.events.append((self.robot_time(), f"velocity {vx:.2f} {vy:.2f} {wz:.2f} for {duration:.2f} s"
+                                                   + (" in odom" if world else "")))
 
     # ---- lease ------------------------------------------------------------------------------------------------------
     def lease_check(self, epoch: str, sequence0: int) -> str:

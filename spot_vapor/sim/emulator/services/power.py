@@ -25,8 +25,7 @@ class PowerServicer(power_service_pb2_grpc.PowerServiceServicer):
     @rpc(power_pb2.PowerCommandResponse)
     def PowerCommand(self, request, response, context):
         robot = self.robot
-        if not check_lease(robot, request.lease, response.lease_use_result):
-            response.status = power_pb2.STATUS_UNKNOWN
+        if not self._leased(request, response, power_pb2.STATUS_UNKNOWN):
             return
         if request.request == Request.REQUEST_ON_MOTORS:
             problem = robot.power_on()
@@ -44,18 +43,23 @@ class PowerServicer(power_service_pb2_grpc.PowerServiceServicer):
                                  "emulated robot (see its hardware configuration)")
         response.power_command_id = robot.new_id()
 
+    def _leased(self, request, response, refused_status) -> bool:
+        """The request's lease is the current one; else the response says so with ``refused_status``."""
+        if check_lease(self.robot, request.lease, response.lease_use_result):
+            return True
+        response.status = refused_status
+        return False
+
     @rpc(power_pb2.PowerCommandFeedbackResponse)
     def PowerCommandFeedback(self, request, response, context):
         response.status = power_pb2.STATUS_SUCCESS
 
     @rpc(power_pb2.ResetSafetyStopResponse)
     def ResetSafetyStop(self, request, response, context):
-        robot = self.robot
-        if not check_lease(robot, request.lease, response.lease_use_result):
-            response.status = ResetStatus.STATUS_UNKNOWN
+        if not self._leased(request, response, ResetStatus.STATUS_UNKNOWN):
             return
         if request.safety_stop_type == Reset.SAFETY_STOP_PRIMARY:
-            robot.event("primary safety stop reset")
+            self.robot.event("primary safety stop reset")
             response.status = ResetStatus.STATUS_OK
         elif request.safety_stop_type == Reset.SAFETY_STOP_REDUNDANT:
             response.status = ResetStatus.STATUS_INCOMPATIBLE_HARDWARE_ERROR

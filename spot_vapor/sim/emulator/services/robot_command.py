@@ -44,9 +44,9 @@ R = robot_command_pb2.RobotCommandResponse
 FB = basic_command_pb2.RobotCommandFeedbackStatus
 TrajFB = basic_command_pb2.SE2TrajectoryCommand.Feedback
 StanceFB = basic_command_pb2.StanceCommand.Feedback
+SelfRightFB = basic_command_pb2.SelfRightCommand.Feedback
 WORLD_FRAMES = ("odom", "vision")
 BODY_FRAMES = ("body", "flat_body")
-MOBILITY_KINDS = ("stand", "sit", "stop_mobility", "velocity", "se2_trajectory", "stance")
 STANCE_REACH_M = 0.2     # a stance foot further than this from its nominal place is out of reach without walking
 
 
@@ -163,8 +163,7 @@ class RobotCommandServicer(robot_command_service_pb2_grpc.RobotCommandServiceSer
         command_id = robot.new_id()
         with robot.lock:
             robot.commands[command_id] = record
-            if record.kind in MOBILITY_KINDS:
-                robot.mobility_command_id = command_id
+            robot.active_command_id = command_id
         response.robot_command_id = command_id
         response.status = R.STATUS_OK
 
@@ -271,7 +270,7 @@ class RobotCommandServicer(robot_command_service_pb2_grpc.RobotCommandServiceSer
         robot = self.robot
         with robot.lock:
             record = robot.commands.get(request.robot_command_id)
-            current = robot.mobility_command_id == request.robot_command_id
+            current = robot.active_command_id == request.robot_command_id
             standing, motors_on = robot.standing, robot.motors_on
             body_settled = robot.body_settled()
             stance_settled = robot.sim.stance_settled()
@@ -292,7 +291,7 @@ class RobotCommandServicer(robot_command_service_pb2_grpc.RobotCommandServiceSer
             return
         if record.kind == "selfright":
             fb.full_body_feedback.status = FB.STATUS_PROCESSING
-            fb.full_body_feedback.selfright_feedback.status = basic_command_pb2.SelfRightCommand.Feedback.STATUS_COMPLETED
+            fb.full_body_feedback.selfright_feedback.status = SelfRightFB.STATUS_COMPLETED
             return
         mob = fb.synchronized_feedback.mobility_command_feedback
         mob.status = FB.STATUS_PROCESSING if current else FB.STATUS_COMMAND_OVERRIDDEN
