@@ -5,6 +5,11 @@ at ``world.start``; ``stand()`` powers it and lets it settle; ``send_velocity`` 
 ``duration_s`` (at most ``sim.locomotion.max_command_duration_s``) after which the robot stops by itself; ``sleep(dt)``
 steps physics at ``sim.physics_hz`` and produces a LiDAR scan every 1/``sim.lidar.rate_hz`` s; ``now()`` is sim time.
 
+For the Spot API emulator: ``set_body_offset`` holds the body at an offset from its footprint (height, roll, pitch,
+yaw, x/y: sim/body_pose.py) through the base drive and the legs, ``set_stance`` steps the feet to new places,
+``body_pose`` is the body's 3-D pose, and with ``visuals=True`` the scene has visual shapes for ``render_camera``
+(a pinhole camera through PyBullet's TinyRenderer). None of them changes a run that does not call them.
+
 Odometry is the world frame (the simulator's odometry is perfect). Determinism: fixed time step, no wall clock,
 fixed body creation order, all noise from ``numpy.random.Generator`` seeded by ``seed`` -> same world + seed gives
 bit-identical trajectories.
