@@ -315,7 +315,7 @@ def test_hello_spot_sequence_twists_pitches_images_comments_and_powers_off(emula
         assert "frontleft_fisheye_image" in [s.name for s in images.list_image_sources()]
         shot = images.get_image_from_sources(["frontleft_fisheye_image"])[0].shot
         picture = np.asarray(PilImage.open(io.BytesIO(shot.image.data)))
-        assert picture.shape == (240, 320) and picture.std() > 5        # ground and sky, greyscale
+        assert picture.shape == (120, 160) and picture.std() > 5        # ground and sky, greyscale
 
         robot.operator_comment("hello from the test")
         blocking_sit(command, timeout_sec=10)

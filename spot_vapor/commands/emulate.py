@@ -36,8 +36,9 @@ def add_arguments(parser):
     parser.add_argument("--data-buffer-out", default=None, metavar="PATH",
                         help="append operator comments and text messages here (default: "
                              "spot-vapor-emulator-<port>-data-buffer.jsonl beside the CA file)")
-    parser.add_argument("--image-size", default="320x240", metavar="WxH",
-                        help="size of the rendered camera images (default 320x240; each render pauses the physics)")
+    parser.add_argument("--image-size", default="160x120", metavar="WxH",
+                        help="size of the rendered camera images (default 160x120; a render costs CPU time in "
+                             "proportion: about 20 ms at 160x120, 60-100 ms at 320x240 on a 2-core machine)")
     parser.add_argument("--kinematic", action="store_true",
                         help="use the kinematic stand-in instead of PyBullet (fast; no world physics)")
     parser.add_argument("--seed", type=int, default=None, help="simulator seed (default: config seed)")

@@ -37,6 +37,10 @@ def _serve(conn, world, sim_config, seed) -> None:
     sim.close()
 
 
+class RenderError(RuntimeError):
+    """The render process is gone (it died, or the emulator is stopping)."""
+
+
 class RenderWorker:
     def __init__(self, world, sim_config, seed: int):
         ctx = multiprocessing.get_context("spawn")
@@ -50,9 +54,12 @@ class RenderWorker:
     def render(self, body_pose, joint_positions, position, orientation_xyzw, width: int, height: int,
                fov_y_deg: float, near_m: float, far_m: float):
         with self._lock:
-            self._conn.send((body_pose, [float(q) for q in joint_positions],
-                             (position, orientation_xyzw, width, height, fov_y_deg, near_m, far_m)))
-            return self._conn.recv()
+            try:
+                self._conn.send((body_pose, [float(q) for q in joint_positions],
+                                 (position, orientation_xyzw, width, height, fov_y_deg, near_m, far_m)))
+                return self._conn.recv()
+            except (EOFError, OSError) as exc:
+                raise RenderError(f"the render process is gone ({type(exc).__name__})") from None
 
     def close(self) -> None:
         with self._lock:

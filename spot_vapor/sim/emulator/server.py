@@ -61,7 +61,7 @@ class EmulatorOptions:
     lidar_mount_z_m: float = 0.20
     max_command_duration_s: float = 5.0
     locomotion: LocomotionConfig | None = None   # the simulator's velocity limits (trajectory tracking)
-    image_size: tuple[int, int] = (320, 240)     # rendered camera images, width x height
+    image_size: tuple[int, int] = (160, 120)     # rendered camera images, width x height
     renderer: object | None = None               # a RenderWorker (renders in its own process); None: in-process
     workers: int = 16
 

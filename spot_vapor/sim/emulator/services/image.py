@@ -16,7 +16,7 @@ Formats: visual PIXEL_FORMAT_GREYSCALE_U8 (a Spot's fisheye cameras are greyscal
 FORMAT_JPEG (the default; quality_percent, default 75) or FORMAT_RAW; depth PIXEL_FORMAT_DEPTH_U16 in millimetres
 (depth_scale 1000, 0 where nothing is within range) as FORMAT_RAW. resize_ratio in (0, 1] scales the image.
 Anything else is the matching STATUS_UNSUPPORTED_*; an unknown source STATUS_UNKNOWN_CAMERA; a simulator that
-cannot render STATUS_IMAGE_DATA_ERROR.
+cannot render (the stand-in, or a render process that has gone) STATUS_IMAGE_DATA_ERROR.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ import numpy as np
 from bosdyn.api import image_pb2, image_service_pb2_grpc
 from bosdyn.client.math_helpers import Quat, SE3Pose
 
+from spot_vapor.sim.emulator.renderer import RenderError
 from spot_vapor.sim.emulator.services.common import rpc, set_timestamp
 from spot_vapor.sim.emulator.services.robot_state import fill_snapshot
 
@@ -74,7 +75,7 @@ SOURCES = {s.name: s for cam in CAMERAS for s in (SourceInfo(f"{cam}_fisheye_ima
 
 
 class ImageServicer(image_service_pb2_grpc.ImageServiceServicer):
-    def __init__(self, robot, width: int = 320, height: int = 240, renderer=None):
+    def __init__(self, robot, width: int = 160, height: int = 120, renderer=None):
         self.robot, self.width, self.height, self.renderer = robot, int(width), int(height), renderer
         self.focal = (self.height / 2) / math.tan(math.radians(FOV_Y_DEG) / 2)
         self._cache: dict[str, tuple[float, float, object, np.ndarray, np.ndarray]] = {}
@@ -115,7 +116,7 @@ class ImageServicer(image_service_pb2_grpc.ImageServiceServicer):
             if self.renderer is None:
                 rgb, depth = robot.sim.render_camera(*view)
         if self.renderer is not None:
-            rgb, depth = self.renderer.render(body_pose, joints, *view)
+            rgb, depth = self.renderer.render(body_pose, joints, *view)     # RenderError when the process is gone
         entry = (sim_time, when, body_pose, rgb, depth)
         with self._cache_lock:
             self._cache[camera] = entry
@@ -157,7 +158,12 @@ class ImageServicer(image_service_pb2_grpc.ImageServiceServicer):
         if self.renderer is None and not hasattr(self.robot.sim, "render_camera"):
             out.status = Status.STATUS_IMAGE_DATA_ERROR
             return
-        when, body_pose, rgb, depth = self._render(info.camera)
+        try:
+            when, body_pose, rgb, depth = self._render(info.camera)
+        except RenderError as exc:
+            self.robot.event(f"image {info.name}: {exc}")
+            out.status = Status.STATUS_IMAGE_DATA_ERROR
+            return
         if info.depth:
             pixels = np.where(np.isfinite(depth), np.round(depth * DEPTH_SCALE), 0).astype(np.uint16)
         elif pixel == Image.PIXEL_FORMAT_GREYSCALE_U8:
