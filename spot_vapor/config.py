@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 from pathlib import Path
@@ -25,6 +26,7 @@ from spot_vapor.driver.spot_config import SpotBackendConfig
 from spot_vapor.learning.config import LearningConfig
 from spot_vapor.perception.config import PerceptionConfig
 from spot_vapor.sim.config import SimConfig
+from spot_vapor.validation import seeds
 
 REPO_CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 PACKAGE_CONFIG_DIR = Path(__file__).resolve().parent / "data" / "configs"
@@ -150,15 +152,50 @@ def to_dict(obj: Any) -> Any:
     return obj
 
 
-def read_yaml(path: str | Path, error: type[ConfigError] = ConfigError, what: str = "file") -> Any:
-    """Read a YAML file; a missing file or a syntax error is ``error`` naming the file (and line)."""
+def read_text(path: str | Path, error: type[ConfigError] = ConfigError, what: str = "file") -> str:
+    """A text file's content as UTF-8; a missing, unreadable or undecodable (binary) file is ``error`` naming it."""
     path = Path(path)
     try:
-        text = path.read_text()
+        return path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise error(str(path), "", f"cannot read {what}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise error(str(path), "", f"cannot read {what}: not UTF-8 text (byte {exc.start}: "
+                                   f"{exc.object[exc.start:exc.start + 1]!r}); is it a binary file?") from None
+
+
+class _Loader(yaml.SafeLoader):
+    """yaml.safe_load, with two changes: a key given twice in one mapping is an error (not "the last one wins"),
+    and numbers in exponent form (``1e6``, ``1.5e3``, ``-2E-3``) are floats, as YAML 1.2 reads them (PyYAML's
+    YAML 1.1 rule reads them as text unless they have both a dot and a signed exponent)."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen = {}
+            for key_node, _ in node.value:
+                try:
+                    key = self.construct_object(key_node, deep=True)
+                    hash(key)
+                except (yaml.YAMLError, TypeError):
+                    continue  # the base class reports unhashable keys itself
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        "while constructing a mapping", node.start_mark,
+                        f"duplicate key {key!r} (first given at line {seen[key].line + 1})", key_node.start_mark)
+                seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep)
+
+
+_EXPONENT_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+.0123456789"))
+
+
+def read_yaml(path: str | Path, error: type[ConfigError] = ConfigError, what: str = "file") -> Any:
+    """Read a YAML file; a missing or binary file, a syntax error or a duplicate key is ``error`` naming the file
+    (and line)."""
+    text = read_text(path, error, what)
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -184,6 +221,9 @@ class Config:
     control: ControlConfig = dataclasses.field(default_factory=ControlConfig)
     learning: LearningConfig = dataclasses.field(default_factory=LearningConfig)
     real: SpotBackendConfig = dataclasses.field(default_factory=SpotBackendConfig)
+
+    def validate(self):
+        return seeds(self, "seed")
 
 
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None):

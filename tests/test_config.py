@@ -43,6 +43,35 @@ def test_yaml_syntax_error_names_file(tmp_path):
         load_config(bad)
 
 
+def test_a_key_given_twice_is_an_error_naming_the_key_and_both_lines(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("control:\n  rate_hz: 10\n  rate_hz: 20\n")
+    with pytest.raises(ConfigError, match=r"bad\.yaml: invalid YAML at line 3, column 3: duplicate key 'rate_hz' "
+                                          r"\(first given at line 2\)"):
+        load_config(bad)
+    bad.write_text("seed: 1\nseed: 1\n")
+    with pytest.raises(ConfigError, match="duplicate key 'seed'"):
+        load_config(bad)
+
+
+def test_numbers_in_exponent_form_are_numbers(tmp_path):
+    from spot_vapor.config import read_yaml
+
+    doc = tmp_path / "numbers.yaml"
+    doc.write_text("[1e6, 1.5e3, -2E-3, +3e2, .5e1, 1.0e+2, 1e, e5, '1e6', 12, 1.5]\n")
+    assert read_yaml(doc) == [1e6, 1500.0, -0.002, 300.0, 5.0, 100.0, "1e", "e5", "1e6", 12, 1.5]
+    doc.write_text("learning:\n  cql:\n    actor_lr: 3e-4\n")
+    assert load_config(doc).learning.cql.actor_lr == 3e-4
+
+
+def test_a_binary_or_non_utf8_file_is_an_error_naming_it(tmp_path):
+    for name, data in (("binary.yaml", bytes(range(256))), ("latin1.yaml", "seed: 1  # caf\xe9\n".encode("latin-1"))):
+        bad = tmp_path / name
+        bad.write_bytes(data)
+        with pytest.raises(ConfigError, match=rf"{name}: cannot read file: not UTF-8 text"):
+            load_config(bad)
+
+
 # --- spot_vapor/validation.py: the rules the config dataclasses' validate() methods are written with ---
 
 
@@ -114,7 +143,30 @@ def test_section_validate_messages_reach_the_config_error(tmp_path):
         ("real:\n  max_vy: 0\n", r"real\.max_vy: must be > 0$"),
         ("learning:\n  network:\n    path_points: 0\n", r"learning\.network\.path_points: must be >= 1$"),
         ("learning:\n  network:\n    path_horizon_s: 0\n", r"learning\.network\.path_horizon_s: must be > 0$"),
+        ("learning:\n  batch_size: 0\n", r"learning\.batch_size: must be within \[1, 65536\]$"),
+        ("learning:\n  batch_size: -5\n", r"learning\.batch_size: must be within \[1, 65536\]$"),
+        ("learning:\n  gamma: 1.5\n", r"learning\.gamma: must be within \[0, 1\)$"),
+        ("learning:\n  rewards:\n    lambda2: -40\n", r"learning\.rewards\.lambda2: must be >= 0$"),
+        ("learning:\n  cql:\n    cql_target_action_gap: 0\n", r"learning\.cql\.cql_target_action_gap: must be > 0$"),
+        ("seed: -1\n", r"seed: must be within \[0, 4294967295\]$"),
     ]:
         bad.write_text(text)
         with pytest.raises(ConfigError, match=message):
             load_config(bad)
+
+
+def test_helpers_skip_unset_fields_and_reject_nan():
+    obj = SimpleNamespace(unset=None, nan=float("nan"), ok=1.0)
+    assert positive(obj, "unset", "ok") == [] and within(obj, 0, 2, "unset") == []
+    for rule in (positive(obj, "nan"), non_negative(obj, "nan"), at_least(obj, 1, "nan"), within(obj, 0, 2, "nan")):
+        assert [name for name, _ in rule] == ["nan"]
+
+
+def test_check_flags_names_the_flag_and_the_value():
+    from spot_vapor.validation import check_flags, seeds
+
+    args = SimpleNamespace(time_limit=-3.0, seed=None, workers=0)
+    check_flags(args, seeds(args, "seed"))
+    with pytest.raises(ConfigError) as info:
+        check_flags(args, positive(args, "time_limit") + at_least(args, 1, "workers"))
+    assert str(info.value) == "--time-limit: must be > 0, got -3.0"

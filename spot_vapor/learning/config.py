@@ -82,7 +82,8 @@ class CQLConfig:
             problems.append(("tau", "must be in (0, 1]"))
         if self.cql_alpha < 0:
             problems.append(("cql_alpha", "must be >= 0 (0 is plain SAC)"))
-        return problems + at_least(self, 1, "cql_n_actions") + non_negative(self, "bc_steps")
+        return problems + at_least(self, 1, "cql_n_actions") + non_negative(self, "bc_steps") + \
+            positive(self, "cql_target_action_gap")
 
 
 @dataclass
@@ -125,6 +126,7 @@ class BCConfig:
 
 
 PRECISIONS = ("float32", "bfloat16")
+MAX_BATCH_SIZE = 65536     # two 3 x 40 x 40 float32 maps a transition: 1.3 GB of inputs alone
 TERMINAL_KINDS = ("any", "collision")
 
 
@@ -200,6 +202,7 @@ class WanderConfig:
                             "mode_mean_s", "stuck_window_s", "recovery_s")
         if any(s < 0 for s in self.ou_sigma):
             problems.append(("ou_sigma", "must be >= 0"))
+        problems += non_negative(self, "cruise_vx")
         problems += within(self, 0, 1, "seek_fraction", "route_fraction", "strafe_prob") + \
             within(self, 0, 1, "stuck_fraction", bounds="()")
         if self.waypoint_max_m < self.waypoint_min_m:
@@ -249,6 +252,8 @@ class OperatorConfig:
                          "explore_rate_per_s", "near_miss_rate_per_s")
         if self.waypoint_max_m < self.waypoint_min_m:
             problems.append(("waypoint_max_m", "must be >= waypoint_min_m"))
+        if any(s < 0 for s in self.noise_sigma):
+            problems.append(("noise_sigma", "must be >= 0"))
         lo, hi = self.near_miss_swerve_s
         if not 0 < lo <= hi:
             problems.append(("near_miss_swerve_s", "must be [min, max] seconds with 0 < min <= max"))
@@ -314,7 +319,7 @@ class RewardConfig:
     collision_penalty: float = 150.0
 
     def validate(self):
-        problems = positive(self, "d_th_m")
+        problems = positive(self, "d_th_m") + non_negative(self, "beta1", "beta2", "beta3", "lambda1", "lambda2")
         if not all(r > 0 for r in self.veg_radii_m) or list(self.veg_radii_m) != sorted(self.veg_radii_m):
             problems.append(("veg_radii_m", "must be positive and increasing"))
         if not self.eta[0] > self.eta[1] > self.eta[2] >= 0:
@@ -363,6 +368,8 @@ class DatasetConfig:
 
 @dataclass
 class LearningConfig:
+    """Offline RL: the discount and batch size the algorithms share, and each part's section."""
+
     # Discount per transition (dataset.ticks_per_transition ticks: 0.5 s by default; 0.97 ~ 0.994 per 0.1 s tick).
     gamma: float = 0.97
     batch_size: int = 256
@@ -374,3 +381,6 @@ class LearningConfig:
     collect: CollectConfig = field(default_factory=CollectConfig)
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     rewards: RewardConfig = field(default_factory=RewardConfig)
+
+    def validate(self):
+        return within(self, 0, 1, "gamma", bounds="[)") + within(self, 1, MAX_BATCH_SIZE, "batch_size")
