@@ -35,8 +35,25 @@ def build_parser() -> argparse.ArgumentParser:
             continue  # command not built yet
         p = sub.add_parser(name, help=help_text, description=help_text)
         module.add_arguments(p)
-        p.set_defaults(_main=module.main)
+        p.set_defaults(_main=module.main, _parser=p)
     return parser
+
+
+def check_finite_numbers(args) -> None:
+    """Every number flag (``type=float``) must be finite: argparse takes "nan" and "inf" as floats. Each command
+    checks its own ranges (validation.check_flags)."""
+    import math
+
+    from spot_vapor.config import ConfigError
+
+    for action in args._parser._actions:
+        if action.type is not float or not action.option_strings:
+            continue
+        value = getattr(args, action.dest, None)
+        values = value if isinstance(value, (list, tuple)) else [value]
+        if any(v is not None and not math.isfinite(v) for v in values):
+            raise ConfigError(action.option_strings[-1], "", f"expected finite numbers, got {value!r}"
+                              if isinstance(value, (list, tuple)) else f"expected a finite number, got {value!r}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -49,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     from spot_vapor.driver.types import BackendError
 
     try:
+        check_finite_numbers(args)
         return int(args._main(args) or 0)
     except ConfigError as exc:  # bad world, config, log, dataset, checkpoint: the message names file and key
         print(f"error: {exc}", file=sys.stderr)
@@ -59,6 +77,12 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into `head` and closed: not an error of ours
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a file or folder that cannot be written or read (a folder given for a file, ...)
+        if exc.filename is None:
+            raise
+        # A rename onto the target (atomic writes) names the temp file first and the target second.
+        print(f"error: {exc.filename2 or exc.filename}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

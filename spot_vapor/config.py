@@ -226,10 +226,12 @@ class Config:
         return seeds(self, "seed")
 
 
-def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None):
+def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
+                flags: Mapping[str, str] | None = None):
     """Load the configuration from ``path`` (default: configs/default.yaml), then apply dotted ``overrides``.
 
-    ``overrides`` maps dotted keys to values, e.g. ``{"control.rate_hz": 20}`` (CLI flags land here).
+    ``overrides`` maps dotted keys to values, e.g. ``{"control.rate_hz": 20}`` (CLI flags land here); ``flags`` maps
+    such a key to the flag it came from, which a bad value's ConfigError then names instead of the file.
     """
     path = Path(path) if path is not None else default_config_path()
     data = read_yaml(path) or {}
@@ -241,4 +243,9 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
         for part in parts[:-1]:
             node = node.setdefault(part, {})
         node[parts[-1]] = value
-    return from_dict(Config, data, str(path))
+    try:
+        return from_dict(Config, data, str(path))
+    except ConfigError as exc:
+        if exc.key not in (flags or {}):
+            raise
+        raise ConfigError(flags[exc.key], "", f"{exc.problem}, got {overrides[exc.key]!r}") from None

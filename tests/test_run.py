@@ -96,3 +96,22 @@ def test_backend_factory_builds_sim_and_requires_a_hostname_for_real():
     assert sim.name == "sim" and sim.world.name == "open" and sim.seed == 4
     with pytest.raises(BackendError, match="--hostname"):
         make_backend(parser.parse_args(["--backend", "real"]), config)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--goal", "nan", "0"], "error: --goal: expected finite numbers, got [nan, 0.0]"),
+    (["--goal", "inf", "0"], "error: --goal: expected finite numbers, got [inf, 0.0]"),
+    (["--goal", "1e9", "0"], "error: --goal: 1e+09 0 from the start is (1e+09, 0) in world test-bare, outside its "
+                             "bounds x [-3, 9], y [-4, 4]"),
+    (["--goal", "1000", "1000"], "error: --goal: 1000 1000 from the start is (1000, 1000) in world test-bare"),
+    (["--seed", "-1"], "error: --seed: must be within [0, 4294967295], got -1"),
+    (["--time-limit", "-3"], "error: --time-limit: must be > 0, got -3.0"),
+    (["--time-limit", "nan"], "error: --time-limit: expected a finite number, got nan"),
+    (["--port", "0"], "error: --port: must be within [1, 65535], got 0"),
+    (["--model", "some.pt"], "error: some.pt: the dwa planner takes no model file"),
+])
+def test_run_refuses_bad_flags_before_the_trial(argv, message, capsys):
+    from spot_vapor.cli import main as cli_main
+
+    assert cli_main(["run", "--world", "test-bare", *argv]) == 2
+    assert capsys.readouterr().err.startswith(message)

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import json
 
+NEAR_MISS_KEY = "learning.collect.operator.near_miss_rate_per_s"
+
 
 def add_arguments(parser):
     parser.add_argument("--backend", choices=["sim"], default="sim",
@@ -33,24 +35,18 @@ def add_arguments(parser):
 def main(args) -> int:
     from spot_vapor.config import ConfigError, load_config
     from spot_vapor.learning.collect import collect, summarise
+    from spot_vapor.validation import at_least, check_flags, positive, seeds
 
+    check_flags(args, at_least(args, 1, "worlds", "workers") + positive(args, "minutes") + seeds(args, "seed"))
     overrides = {}
     if args.driver:
         overrides["learning.collect.driver"] = args.driver
     if args.near_misses is not None:
-        overrides["learning.collect.operator.near_miss_rate_per_s"] = args.near_misses
-    config = load_config(args.config, overrides)
+        overrides[NEAR_MISS_KEY] = args.near_misses
+    config = load_config(args.config, overrides, {NEAR_MISS_KEY: "--near-misses"})
     if args.near_misses is not None and config.learning.collect.driver != "operator":
         raise ConfigError("--near-misses", "", "only the operator drives near misses: add --driver operator")
-    if args.worlds < 1:
-        raise ConfigError("--worlds", "", f"expected >= 1, got {args.worlds}")
-    if not args.minutes > 0:
-        raise ConfigError("--minutes", "", f"expected > 0, got {args.minutes}")
-    if args.workers < 1:
-        raise ConfigError("--workers", "", f"expected >= 1, got {args.workers}")
     seed = config.seed if args.seed is None else args.seed
-    if seed < 0:
-        raise ConfigError("--seed", "", f"expected >= 0, got {seed}")
     summaries = collect(args.out, args.worlds, args.minutes, seed, config, workers=args.workers)
     result = summarise(summaries)
     result.update({"out": args.out, "seed": seed, "minutes_per_world": args.minutes})

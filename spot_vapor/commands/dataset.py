@@ -10,6 +10,9 @@ from __future__ import annotations
 import json
 import sys
 import warnings
+from pathlib import Path
+
+EPISODES_KEY = "learning.dataset.episodes_per_run"
 
 
 def add_arguments(parser):
@@ -25,17 +28,20 @@ def add_arguments(parser):
 
 def main(args) -> int:
     from spot_vapor.config import ConfigError, load_config
-    from spot_vapor.learning.dataset import DatasetBuildWarning, build_dataset, find_logs
+    from spot_vapor.validation import check_flags, seeds
 
+    check_flags(args, seeds(args, "seed"))
+    if Path(args.out).is_dir():
+        raise ConfigError(args.out, "", "is a folder: --out names the dataset file to write (e.g. data/sim.npz)")
     overrides = {}
     if args.episodes_per_run is not None:
-        overrides["learning.dataset.episodes_per_run"] = args.episodes_per_run
+        overrides[EPISODES_KEY] = args.episodes_per_run
     if args.strict:
         overrides["learning.dataset.on_bad_log"] = "error"
-    config = load_config(args.config, overrides)
+    config = load_config(args.config, overrides, {EPISODES_KEY: "--episodes-per-run"})
     seed = config.seed if args.seed is None else args.seed
-    if seed < 0:
-        raise ConfigError("--seed", "", f"expected >= 0, got {seed}")
+    from spot_vapor.learning.dataset import DatasetBuildWarning, build_dataset, find_logs   # torch: after the checks
+
     logs = find_logs(args.logs)
 
     def show(message, category, filename, lineno, file=None, line=None):

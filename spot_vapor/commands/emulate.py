@@ -43,6 +43,10 @@ def main(args) -> int:
     from spot_vapor.config import load_config
     from spot_vapor.sim.emulator.faults import FaultSpecError, parse_fault
     from spot_vapor.sim.emulator.server import EmulatorOptions, EmulatorServer
+    from spot_vapor.validation import check_flags, positive, seeds, within
+
+    check_flags(args, within(args, 0, 65535, "port") + within(args, -1, 65535, "velodyne_port") +
+                positive(args, "duration") + seeds(args, "seed"))
 
     try:
         faults = tuple(parse_fault(f) for f in args.fault)

@@ -39,6 +39,7 @@ def main(args) -> int:
     from spot_vapor.evaluation.runner import ResultsFile, run_trials
     from spot_vapor.evaluation.trials import make_specs
     from spot_vapor.sim.world import resolve_world
+    from spot_vapor.validation import at_least, check_flags, seeds
 
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     for m in methods:
@@ -46,6 +47,7 @@ def main(args) -> int:
             raise ConfigError("--methods", m, f"unknown method; known: {', '.join(SCORER_NAMES)}")
     if args.trials < 1:
         raise ConfigError("--trials", "", "expected at least 1 trial")
+    check_flags(args, at_least(args, 1, "workers") + seeds(args, "seed"))
     model_paths = {}
     for item in args.model:
         method, sep, path = item.partition("=")

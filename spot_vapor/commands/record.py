@@ -38,9 +38,9 @@ def main(args) -> int:
     from spot_vapor.driver.types import BackendError
     from spot_vapor.learning.rawlog import RawLogWriter, tick_from_scan
 
-    if not 0.5 <= args.rate_hz <= 50:
-        print("error: --rate-hz must be within 0.5..50", file=sys.stderr)
-        return 2
+    from spot_vapor.validation import check_flags, positive, within
+
+    check_flags(args, within(args, 0.5, 50, "rate_hz") + within(args, 1, 65535, "port") + positive(args, "duration"))
     config = load_config(args.config)
     out = Path(args.out)
     path = out / time.strftime("real-%Y%m%d-%H%M%S.vlog", time.gmtime())

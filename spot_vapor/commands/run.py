@@ -38,8 +38,11 @@ def main(args) -> int:
     from spot_vapor.config import load_config
     from spot_vapor.control.loop import compose, inverse, run_trial
     from spot_vapor.control.scorers import UnknownScorerError, make_scorer
-    from spot_vapor.driver.factory import load_world_from_args, make_backend
+    from spot_vapor.driver.factory import check_backend_arguments, load_world_from_args, make_backend
+    from spot_vapor.validation import check_flags, positive
 
+    check_backend_arguments(args)
+    check_flags(args, positive(args, "time_limit"))
     config = load_config(args.config)
     seed = args.seed if args.seed is not None else config.seed
     try:
@@ -51,6 +54,7 @@ def main(args) -> int:
     world = load_world_from_args(args, default="demo" if args.backend == "sim" else None)
     if args.goal is not None:
         goal = tuple(args.goal)
+        _check_goal(goal, world)
     elif world is not None:
         # The world's goal, relative to the world's start pose: the same meaning on both backends.
         s = world.start
@@ -73,6 +77,22 @@ def main(args) -> int:
     if result.outcome == "reached":
         return 0
     return 130 if result.outcome == "stopped" else 1
+
+
+def _check_goal(goal, world) -> None:
+    """--goal (relative to the start pose) must lie inside the world's bounds, where there is a world."""
+    from spot_vapor.config import ConfigError
+    from spot_vapor.control.loop import compose
+
+    if not math.isfinite(math.hypot(*goal)):
+        raise ConfigError("--goal", "", f"too far: {goal[0]:g} {goal[1]:g}")
+    if world is not None:
+        s, b = world.start, world.bounds
+        x, y, _ = compose((s.x, s.y, s.yaw), (goal[0], goal[1], 0.0))
+        if not b.contains(x, y):
+            raise ConfigError("--goal", "", f"{goal[0]:g} {goal[1]:g} from the start is ({x:g}, {y:g}) in world "
+                                      f"{world.name}, outside its bounds x [{b.xmin:g}, {b.xmax:g}], "
+                                      f"y [{b.ymin:g}, {b.ymax:g}]")
 
 
 def format_result(s: dict) -> str:

@@ -32,15 +32,16 @@ def main(args) -> int:
     import dataclasses
     import sys
 
-    from spot_vapor.config import ConfigError, load_config
-    from spot_vapor.learning.dataset import OfflineDataset
+    from spot_vapor.config import load_config
+    from spot_vapor.validation import at_least, check_flags, seeds
+
+    check_flags(args, at_least(args, 1, "updates", "threads") + seeds(args, "seed"))
+    from spot_vapor.learning.dataset import OfflineDataset   # torch: after the checks
     from spot_vapor.learning.trainer import train
 
     config = load_config(args.config)
     if args.precision is not None:
         config.learning.train = dataclasses.replace(config.learning.train, precision=args.precision)
-    if args.updates is not None and args.updates < 1:
-        raise ConfigError("--updates", "", "must be >= 1")
     dataset = OfflineDataset.load(args.dataset)
     seed = config.seed if args.seed is None else args.seed
     print(f"training {args.algo} ({args.ablation}) on {args.dataset}: {len(dataset)} transitions, seed {seed}",

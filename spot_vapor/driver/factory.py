@@ -31,6 +31,13 @@ def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
                         help="(real) register a software E-Stop endpoint (only where no operator E-Stop runs)")
 
 
+def check_backend_arguments(args) -> None:
+    """Range checks of the shared flags: ConfigError naming the flag (``error: --seed: ...``, exit 2)."""
+    from spot_vapor.validation import check_flags, seeds, within
+
+    check_flags(args, seeds(args, "seed") + within(args, 1, 65535, "port"))
+
+
 def load_world_from_args(args, default: str | None = DEFAULT_WORLD):
     """The World named by ``args.world`` (or ``default``; None -> no world)."""
     from spot_vapor.sim.world import load_world, resolve_world

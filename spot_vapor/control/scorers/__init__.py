@@ -32,7 +32,14 @@ class UnknownScorerError(ValueError):
 
 
 def make_scorer(name: str, config, model_path: str | None = None) -> Scorer:
-    """Build the scorer ``name`` from the whole ``Config`` (scorers read ``config.control`` and perception sizes)."""
+    """Build the scorer ``name`` from the whole ``Config`` (scorers read ``config.control`` and perception sizes).
+
+    A model file given to a built-in scorer, which has none to load, is a ConfigError naming the file."""
+    if name in BUILTIN and model_path:
+        from spot_vapor.config import ConfigError
+
+        raise ConfigError(str(model_path), "", f"the {name} planner takes no model file (only the learned ones do: "
+                                               f"{', '.join(LEARNED)})")
     if name == "dwa":
         from spot_vapor.control.scorers.dwa import DwaScorer
 
