@@ -6,6 +6,9 @@ from spot_vapor.cli import main as cli_main
 
 
 @pytest.mark.parametrize("argv, message", [
+    (["drive", "--velocity", "1", "0", "0", "--duration", "0"], "error: --duration: must be > 0, got 0.0"),
+    (["drive", "--velocity", "nan", "0", "0", "--duration", "1"], "error: --velocity: expected finite numbers"),
+    (["drive", "--velocity", "1", "0", "0", "--duration", "1", "--seed", "-2"], "error: --seed: must be within"),
     (["collect", "--worlds", "0", "--minutes", "1", "--out", "x"], "error: --worlds: must be >= 1, got 0"),
     (["collect", "--worlds", "1", "--minutes", "inf", "--out", "x"], "error: --minutes: expected a finite number"),
     (["collect", "--worlds", "1", "--minutes", "1", "--workers", "0", "--out", "x"], "error: --workers: must be >= 1"),

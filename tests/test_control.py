@@ -330,6 +330,7 @@ class KinematicBackend:
     """
 
     name = "kinematic-double"
+    velocity_limits = (1.0, 0.6, 1.2)   # what it clamps a command to, as both backends do
 
     def __init__(self, scan_lag_s=0.0, nan_after=None, fail_after=None, stall=False, solid_at_x=None, on_tick=None,
                  soft_wall_at_x=None):
@@ -344,7 +345,8 @@ class KinematicBackend:
         pass
 
     def send_velocity(self, vx, vy, wz, duration_s):
-        self.cmd, self.expiry = np.array([vx, vy, wz]), self.t + duration_s
+        limits = np.array(self.velocity_limits)
+        self.cmd, self.expiry = np.clip([vx, vy, wz], -limits, limits), self.t + duration_s
         self.sent.append((self.t, vx, vy, wz))
 
     def _vel(self):
@@ -492,12 +494,53 @@ def test_loop_collision_and_entrapment_outcomes():
     assert res.outcome == "entrapped" and res.time_s < 4.0
 
 
+def test_a_robot_pressed_into_vegetation_is_entrapped_though_its_speeds_look_normal():
+    """Trotting against a bush: the measured speeds are the commanded ones, the body goes nowhere. Entrapment is
+    judged on where the body got to, so the trial ends entrapped after the 2 s window (before recovery's 3 s)."""
+    res = run_trial(KinematicBackend(soft_wall_at_x=1.0), (5.0, 0.0), make_scorer("goal", config()), config(),
+                    handle_signals=False, time_limit_s=12.0)
+    assert res.outcome == "entrapped" and res.recoveries == 0, res.message
+    assert "commanded motion" in res.message
+
+
+def test_entrapment_is_judged_on_net_motion_not_on_jittering_rates():
+    """Turning in place held by vines: the gait's yaw jitter (1.5 Hz, +-0.1 rad) keeps the instantaneous rate well
+    above 10 % of the command while the body turns by 5 %."""
+    from spot_vapor.control.outcome import EntrapmentDetector
+
+    command, dt = (0.0, 0.0, 0.6), 0.1
+
+    def poses(net_rate):
+        return [(0.0, 0.0, net_rate * k * dt + 0.1 * math.sin(2 * math.pi * 1.5 * k * dt)) for k in range(40)]
+
+    held, free = EntrapmentDetector(dt_s=dt), EntrapmentDetector(dt_s=dt)
+    flags = [held.update(command, p) for p in poses(0.03)]
+    assert not any(flags[:20]) and flags[-1]                   # judged once the 2 s window is full
+    assert not any(free.update(command, p) for p in poses(0.55))
+    still = EntrapmentDetector(dt_s=dt)                         # no command: nothing to judge
+    assert not any(still.update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) for _ in range(40))
+    assert not EntrapmentDetector(dt_s=dt).update(command, (math.nan, 0.0, 0.0))
+
+
+def test_drive_clamps_the_command_to_the_backend_s_limits_and_judges_entrapment_on_what_it_sent():
+    from spot_vapor.commands.drive import drive
+
+    summary = drive(KinematicBackend(), (100.0, 0.0, -5.0), 3.0)
+    assert summary["command"] == {"vx": 1.0, "vy": 0.0, "wz": -1.2} and summary["clamped"]
+    assert summary["requested"] == {"vx": 100.0, "vy": 0.0, "wz": -5.0}
+    assert not summary["entrapped"] and summary["distance_m"] > 2.0
+    assert not drive(KinematicBackend(), (0.5, 0.0, 0.0), 1.0)["clamped"]
+    assert drive(KinematicBackend(stall=True), (0.5, 0.0, 0.0), 3.0)["entrapped"]
+
+
 def test_a_robot_pressed_into_vegetation_backs_away_and_marks_the_spot():
-    """Trotting against a bush: speeds look normal, the body goes nowhere. The loop's recovery backs away."""
+    """Trotting against a bush: speeds look normal, the body goes nowhere. The loop's recovery backs away (here with
+    an entrapment window longer than the trial, so that the recovery shows)."""
     from spot_vapor.perception.observation import Perception
 
     be, perception = KinematicBackend(soft_wall_at_x=1.0), Perception(config().perception)
-    res = run_trial(be, (5.0, 0.0), make_scorer("goal", config()), config(), handle_signals=False,
+    patient = config(entrapment_window_s=60.0)
+    res = run_trial(be, (5.0, 0.0), make_scorer("goal", patient), patient, handle_signals=False,
                     time_limit_s=12.0, perception=perception)
     assert res.outcome == "timeout" and res.recoveries >= 1
     memory = perception.memory
@@ -507,7 +550,8 @@ def test_a_robot_pressed_into_vegetation_backs_away_and_marks_the_spot():
     backing = sent[np.array(res.modes) == "recovery"]
     assert len(backing) >= 10 and np.all(backing[:, 0] < 0) and np.all(backing[:, 2] == 0)
     off = run_trial(KinematicBackend(soft_wall_at_x=1.0), (5.0, 0.0), make_scorer("goal", config()),
-                    config(recovery={"enabled": False}), handle_signals=False, time_limit_s=12.0)
+                    config(recovery={"enabled": False}, entrapment_window_s=60.0), handle_signals=False,
+                    time_limit_s=12.0)
     assert off.recoveries == 0 and "recovery" not in off.modes
 
 

@@ -1,9 +1,10 @@
 """`spot-vapor drive`: stand at the world's start, hold one body-velocity command, summarise what happened.
 
-The command is re-sent every 0.1 s with a 0.5 s duration, as the control loop sends its commands, so the robot's
-own expiry semantics are exercised. Entrapment uses the shared definition (control/outcome.EntrapmentDetector)
-on speeds measured over the last second (pose change / 1 s): a trotting body's instantaneous velocity swings
-with every step, while "the robot is stuck" is a statement about where it gets to.
+The command is first clamped to the backend's velocity limits (``velocity_limits``: what the robot would do with
+it anyway), reported as sent, next to the request when they differ. It is re-sent every 0.1 s with a 0.5 s
+duration, as the control loop sends its commands, so the robot's own expiry semantics are exercised. Entrapment
+uses the shared definition (control/outcome.EntrapmentDetector: net motion over the window against the command
+sent), as the control loop and the evaluation do.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ import numpy as np
 
 RESEND_PERIOD_S = 0.1
 COMMAND_DURATION_S = 0.5
-SPEED_WINDOW_S = 1.0
 
 
 def add_arguments(parser) -> None:
@@ -34,9 +34,10 @@ def drive(backend, velocity: tuple[float, float, float], duration_s: float) -> d
     """Hold ``velocity`` on a connected ``backend`` for ``duration_s``; return the summary (see module doc)."""
     from spot_vapor.control.outcome import EntrapmentDetector, path_length
 
-    vx, vy, wz = (float(v) for v in velocity)
+    requested = tuple(float(v) for v in velocity)
+    vx, vy, wz = (max(-m, min(m, v)) for v, m in zip(requested, backend.velocity_limits))
     backend.stand()
-    detector = EntrapmentDetector()
+    detector = EntrapmentDetector(dt_s=RESEND_PERIOD_S)
     start = backend.now()
     first = backend.read_state()
     samples = [(first.time_s, first.x, first.y, first.yaw)]
@@ -52,7 +53,7 @@ def drive(backend, velocity: tuple[float, float, float], duration_s: float) -> d
         samples.append((st.time_s, st.x, st.y, unwrapped_yaw))
         currents.append(st.battery_current_a)
         loads.append(st.joint_load)
-        detector.update(st.time_s, (vx, vy, wz), _window_speed(samples))
+        detector.update((vx, vy, wz), (st.x, st.y, st.yaw))
     backend.stop()
     final = backend.read_state()
     xy = np.array([(s[1], s[2]) for s in samples])
@@ -70,29 +71,19 @@ def drive(backend, velocity: tuple[float, float, float], duration_s: float) -> d
         "joint_load_std": float(np.mean(load_std)),
         "joint_load_std_per_joint": [float(v) for v in load_std],
         "command": {"vx": vx, "vy": vy, "wz": wz},
+        "requested": dict(zip(("vx", "vy", "wz"), requested)),
+        "clamped": (vx, vy, wz) != requested,
         "duration_s": float(backend.now() - start),
     }
 
 
-def _window_speed(samples) -> tuple[float, float, float]:
-    """(|v_xy|, 0, |wz|) averaged over the last SPEED_WINDOW_S of (t, x, y, unwrapped yaw) samples."""
-    t1, x1, y1, yaw1 = samples[-1]
-    for t0, x0, y0, yaw0 in reversed(samples):
-        if t1 - t0 >= SPEED_WINDOW_S - 1e-9:
-            break
-    dt = t1 - t0
-    if dt <= 0:
-        return (0.0, 0.0, 0.0)
-    return (math.hypot(x1 - x0, y1 - y0) / dt, 0.0, abs(yaw1 - yaw0) / dt)
-
-
 def main(args) -> int:
     from spot_vapor.config import load_config, to_dict
-    from spot_vapor.driver.factory import load_world_from_args, make_backend
-    from spot_vapor.driver.types import BackendError
+    from spot_vapor.driver.factory import check_backend_arguments, load_world_from_args, make_backend
+    from spot_vapor.validation import check_flags, positive
 
-    if not (args.duration > 0 and math.isfinite(args.duration)):
-        raise BackendError(f"--duration must be a positive number of seconds, got {args.duration}")
+    check_backend_arguments(args)
+    check_flags(args, positive(args, "duration"))
     config = load_config(args.config)
     seed = config.seed if args.seed is None else args.seed
     world = load_world_from_args(args, default="demo" if args.backend == "sim" else None)
@@ -109,8 +100,12 @@ def main(args) -> int:
         return 0
     pose = summary["final_pose"]
     where = f"world {world.name} ({world.source})" if world else f"backend {args.backend}"
-    print(f"{where}, seed {seed}, command vx={args.velocity[0]:g} m/s "
-          f"vy={args.velocity[1]:g} m/s wz={args.velocity[2]:g} rad/s for {args.duration:g} s")
+    cmd, asked = summary["command"], summary["requested"]
+    print(f"{where}, seed {seed}, command vx={cmd['vx']:g} m/s "
+          f"vy={cmd['vy']:g} m/s wz={cmd['wz']:g} rad/s for {args.duration:g} s")
+    if summary["clamped"]:
+        print(f"                 (asked vx={asked['vx']:g} vy={asked['vy']:g} wz={asked['wz']:g}: clamped to the "
+              f"backend's limits)")
     print(f"final pose       x={pose['x']:.2f} m  y={pose['y']:.2f} m  yaw={pose['yaw']:.2f} rad")
     print(f"distance         {summary['distance_m']:.2f} m travelled, {summary['net_displacement_m']:.2f} m net, "
           f"turned {summary['turned_rad']:.2f} rad")

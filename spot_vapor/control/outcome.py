@@ -3,44 +3,36 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
+
+from spot_vapor.control.progress import StuckDetector
 
 # How a run can end (the control loop's and the evaluation's vocabulary).
 OUTCOMES = ("reached", "collision", "entrapped", "timeout", "out_of_bounds", "error", "stopped")
 
 
-@dataclass
 class EntrapmentDetector:
-    """Entrapped: for ``window_s`` or more, while a non-zero command was held, the measured linear and angular
-    speeds both stayed under ``fraction`` of what was commanded.
+    """Entrapped: over the last ``window_s`` the body moved less than ``fraction`` of the distance the commands asked
+    for or, when only turning was asked for, turned less than ``fraction`` of the commanded angle. The rule of
+    progress.StuckDetector (net displacement and net yaw from odometry, against the mean commanded speeds), here with
+    the outcome's window and fraction, and latched: once entrapped, always entrapped.
 
-    A component that is not commanded (|command| below ``eps``) places no condition: turning in place with a
-    pure yaw command is entrapped when the yaw rate stays under 10% of the command, however the body drifts.
+    Judged on where the body got to, not on instantaneous speeds: a trotting body's velocity swings with every step,
+    and a robot turning in vines jitters in yaw at well over 10 % of the command while it turns by a few per cent.
+
+    ``update(command, pose)`` once per tick of ``dt_s``: ``command`` (vx, vy, wz) is the one that was held
+    up to this tick (what was sent), ``pose`` the odom (x, y, yaw). A tick without a finite pose is skipped.
     """
 
-    window_s: float = 2.0
-    fraction: float = 0.1
-    eps: float = 1e-3
-    _since: float | None = None
-    entrapped: bool = False
+    def __init__(self, window_s: float = 2.0, fraction: float = 0.1, dt_s: float = 0.1):
+        self.window_s, self.fraction = float(window_s), float(fraction)
+        self._stuck = StuckDetector(window_s, fraction, dt_s)
+        self.entrapped = False
 
-    def update(self, time_s: float, command: tuple[float, float, float], measured: tuple[float, float, float]) -> bool:
-        cmd_lin = math.hypot(command[0], command[1])
-        cmd_ang = abs(command[2])
-        if cmd_lin < self.eps and cmd_ang < self.eps:
-            self._since = None
-            return self.entrapped
-        lin_stuck = cmd_lin < self.eps or math.hypot(measured[0], measured[1]) < self.fraction * cmd_lin
-        ang_stuck = cmd_ang < self.eps or abs(measured[2]) < self.fraction * cmd_ang
-        if lin_stuck and ang_stuck:
-            if self._since is None:
-                self._since = time_s
-            if time_s - self._since >= self.window_s - 1e-9:
-                self.entrapped = True
-        else:
-            self._since = None
+    def update(self, command: tuple[float, float, float], pose: tuple[float, float, float]) -> bool:
+        if not self.entrapped and all(math.isfinite(float(v)) for v in pose):
+            self.entrapped = self._stuck.update(*(float(v) for v in pose), command)
         return self.entrapped
 
 

@@ -3,7 +3,8 @@
 Semantics follow the Spot SDK so that both backends behave alike:
 - ``send_velocity(vx, vy, wz, duration_s)`` is a body-frame velocity command valid for ``duration_s`` seconds; when
   it expires the robot stops by itself. A new command replaces the previous one. Limits are the backend's own
-  (velocity and acceleration limits from config); a duration above the backend's maximum raises BackendError.
+  (velocity and acceleration limits from config; both backends say theirs in ``velocity_limits``: max |vx|, |vy|,
+  |wz|, what a command is clamped to); a duration above the backend's maximum raises BackendError.
 - ``read_state()`` returns the latest RobotState; ``read_scan()`` the latest Scan (or None before the first).
 - ``sleep(duration_s)`` lets backend time pass: the real backend sleeps on the wall clock, the simulator steps its
   physics. The control loop paces itself with ``now()`` and ``sleep()`` only, so the same loop runs in real time

@@ -186,6 +186,12 @@ class SimBackend(BackendBase):
             return
         self.command.set(float(vx), float(vy), float(wz), float(duration_s), self.now())
 
+    @property
+    def velocity_limits(self) -> tuple[float, float, float]:
+        """(max |vx|, max |vy|, max |wz|) that send_velocity clamps a command to (sim.locomotion)."""
+        c = self.config.locomotion
+        return (c.max_vx, c.max_vy, c.max_wz)
+
     # ------------------------------------------------------------------ time
     def now(self) -> float:
         return self._steps * self.dt

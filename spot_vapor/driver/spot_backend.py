@@ -268,6 +268,12 @@ class SpotBackend(BackendBase):
         self._stood = True
         self._log("standing")
 
+    @property
+    def velocity_limits(self) -> tuple[float, float, float]:
+        """(max |vx|, max |vy|, max |wz|) that send_velocity clamps a command to (real)."""
+        s = self.settings
+        return (s.max_vx, s.max_vy, s.max_wz)
+
     def send_velocity(self, vx: float, vy: float, wz: float, duration_s: float) -> None:
         from bosdyn.client.robot_command import RobotCommandBuilder
 
