@@ -27,7 +27,8 @@ perception:                     # docs/perception.md
   stability_model_path: ""      # "" = shipped spot_vapor/data/stability_pca.json
   memory:                       # terrain memory, odom frame (perception/memory.py, docs/perception.md)
     enabled: true
-    margin_m: 8.0               # covers the start-goal box grown by this
+    margin_m: 8.0               # covers the start-goal box grown by this ...
+    max_size_m: 60.0            # ... at most this long per side, however far the goal
     low_min_m: 0.03             # bright returns this high above the ground ...
     low_max_m: 0.35             # ... up to this are remembered as solid (fallen branches)
     solid_intensity: 0.72       # x i_m: a bright return; also the elevated mean of a trunk cell

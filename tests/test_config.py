@@ -149,6 +149,7 @@ def test_section_validate_messages_reach_the_config_error(tmp_path):
         ("learning:\n  rewards:\n    lambda2: -40\n", r"learning\.rewards\.lambda2: must be >= 0$"),
         ("learning:\n  cql:\n    cql_target_action_gap: 0\n", r"learning\.cql\.cql_target_action_gap: must be > 0$"),
         ("seed: -1\n", r"seed: must be within \[0, 4294967295\]$"),
+        ("perception:\n  memory:\n    max_size_m: 10\n", r"perception\.memory\.max_size_m: must be > 2 x margin_m$"),
     ]:
         bad.write_text(text)
         with pytest.raises(ConfigError, match=message):

@@ -305,3 +305,18 @@ def test_in_scenario4_the_memory_s_solids_are_the_branches_and_trunks():
     on_branch = (np.abs(c * (x - branch.x) + s * (y - branch.y)) <= branch.length / 2 + 0.2) & \
         (np.abs(-s * (x - branch.x) + c * (y - branch.y)) <= 0.3)
     assert on_branch.sum() >= 3, "the fallen branch 3 m ahead-right is remembered"
+
+
+@pytest.mark.parametrize("goal", [(1e9, 0.0), (1000.0, 1000.0), (-300.0, 5.0), (0.0, -1e12)])
+def test_the_memory_stays_bounded_however_far_the_goal(goal):
+    """At most max_size_m (60 m) per side: it covers the start and the first part of the way to a far goal, and
+    the route planner hands such a goal to the local planner as it is."""
+    mem = memory(goal=goal)
+    cells = int(math.ceil(MemoryConfig().max_size_m / BETA))
+    assert mem.frame.nx <= cells and mem.frame.ny <= cells
+    along = 30.0 * np.asarray(goal) / math.hypot(*goal)    # 30 m of the way there
+    assert mem.frame.index(0.0, 0.0)[2] and mem.frame.index(*along)[2]
+    planner = RoutePlanner(RouteConfig())
+    assert planner.subgoal(mem, 0.0, 0.0, goal, 0.0) == goal
+    near = memory(goal=(20.0, 3.0))                       # nearer goals: the box as before, start-goal grown by 8 m
+    assert (near.frame.nx, near.frame.ny) == (int(math.ceil(36.0 / BETA)), int(math.ceil(19.0 / BETA)))

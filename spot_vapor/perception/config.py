@@ -40,7 +40,8 @@ class MemoryConfig:
     """The terrain memory (perception/memory.py): remembered solids and dense vegetation, odom frame."""
 
     enabled: bool = True
-    margin_m: float = 8.0            # the memory covers the start-goal box grown by this on every side
+    margin_m: float = 8.0            # the memory covers the start-goal box grown by this on every side ...
+    max_size_m: float = 60.0         # ... at most this long per side: toward a farther goal it covers the way there
     low_min_m: float = 0.03          # bright returns between these heights above the ground mark a solid ...
     low_max_m: float = 0.35          # ... (a fallen branch); higher returns feed the elevated mean intensity
     solid_intensity: float = 0.72    # x i_m: bright return (low) or solid cell mean (elevated); see memory.py
@@ -50,6 +51,8 @@ class MemoryConfig:
 
     def validate(self):
         problems = positive(self, "margin_m", "low_max_m") + non_negative(self, "shadow_m")
+        if not self.max_size_m > 2 * self.margin_m:
+            problems.append(("max_size_m", "must be > 2 x margin_m"))
         if not 0.0 <= self.low_min_m < self.low_max_m:
             problems.append(("low_min_m", "must be within 0..low_max_m"))
         problems += within(self, 0, 1, "solid_intensity", "dense_intensity", bounds="(]")

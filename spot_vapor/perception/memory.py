@@ -9,7 +9,9 @@ The robot-centric maps (costmaps.py) hold one scan. Two things need more than on
   its mouth; the route planner (control/route.py) plans over everything seen so far.
 
 Per odom-frame cell (``cell_size_m``, the perception maps' beta) over a box around the start and the goal
-(``margin_m`` on every side; returns outside it are not kept):
+(``margin_m`` on every side; returns outside it are not kept). The box is at most ``max_size_m`` per side, whatever
+the goal's distance: toward a goal farther than that it covers the start and the first part of the straight way to
+the goal (the route planner then hands the goal itself to the local planner, control/route.py):
 
 - ``bright_low_hits``: returns at most ``low_max_m`` above the ground with intensity >= ``solid_intensity`` x i_m,
   counted over the run. In the simulator's materials (world-format.md) such returns come from trees and walls only:
@@ -81,6 +83,10 @@ class TerrainMemory:
     def reset(self, start_xy, goal_xy) -> None:
         m, c = self.config.margin_m, self.cell
         (sx, sy), (gx, gy) = (float(v) for v in start_xy), (float(v) for v in goal_xy)
+        reach = max(abs(gx - sx), abs(gy - sy))
+        if reach > self.config.max_size_m - 2 * m:      # bounded memory: cover the way toward a far goal
+            shrink = (self.config.max_size_m - 2 * m) / reach
+            gx, gy = sx + (gx - sx) * shrink, sy + (gy - sy) * shrink
         x0, y0 = min(sx, gx) - m, min(sy, gy) - m
         nx = int(math.ceil((max(sx, gx) + m - x0) / c))
         ny = int(math.ceil((max(sy, gy) + m - y0) / c))
