@@ -1,13 +1,22 @@
 """Atomic file writes: every artefact (model, checkpoint, dataset, world, plot, table) is written to a temp file in
-the same directory and renamed over the target, so a crash leaves either the old file or the new one, never half."""
+the same directory and renamed over the target, so a crash leaves either the old file or the new one, never half.
+The temp file a killed write left behind is removed at the next write of the same target.
+
+Append-only files (JSON lines) are opened through ``open_append``, which first cuts a line that a crash left
+without its newline, so the next record starts on a line of its own.
+"""
 
 from __future__ import annotations
 
+import glob
 import os
 import tempfile
+import time
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Iterator
+
+STALE_TEMP_S = 60.0   # a temp file of a target older than this is what a killed write left (writes take seconds)
 
 
 def _umask() -> int:
@@ -24,6 +33,7 @@ def atomic_file(path: str | os.PathLike, mode: str = "w", *, fsync: bool = False
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    _remove_stale_temps(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, mode) as fh:
@@ -37,6 +47,39 @@ def atomic_file(path: str | os.PathLike, mode: str = "w", *, fsync: bool = False
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _remove_stale_temps(path: Path) -> None:
+    """Remove the temp files that writes of ``path`` killed mid-way left beside it (older than STALE_TEMP_S)."""
+    now = time.time()
+    for tmp in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
+        try:
+            if now - tmp.stat().st_mtime > STALE_TEMP_S:
+                tmp.unlink()
+        except OSError:
+            pass    # gone already, or not ours to remove
+
+
+def open_append(path: str | os.PathLike) -> IO:
+    """Open a JSON-lines file for appending (text, UTF-8), first cutting a torn last line: the bytes after the last
+    newline, which a crash during a write leaves behind. Without the cut the next record would be glued onto it."""
+    path = Path(path)
+    if path.exists():
+        with open(path, "rb+") as fh:
+            size = fh.seek(0, os.SEEK_END)
+            keep = size
+            while keep > 0:
+                step = min(keep, 65536)
+                fh.seek(keep - step)
+                chunk = fh.read(step)
+                at = chunk.rfind(b"\n")
+                if at >= 0:
+                    keep = keep - step + at + 1
+                    break
+                keep -= step
+            if keep != size:
+                fh.truncate(keep)
+    return open(path, "a", encoding="utf-8")
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:

@@ -77,6 +77,36 @@ def test_results_file_ignores_torn_tail_and_rejects_foreign_header(tmp_path):
         ResultsFile.read(bad)
 
 
+def test_a_resume_after_a_torn_last_line_keeps_every_trial(tmp_path):
+    """A crash mid-write cut the last record: the next append starts on a line of its own (it was glued onto the
+    torn line, that trial lost and every later read an error), and the torn trial counts as not done."""
+    from spot_vapor.config import ConfigError
+
+    path = tmp_path / "trials.jsonl"
+    results = ResultsFile(path, {"seed": 0})
+    for trial in range(3):
+        results.add({"method": "dwa", "world": "w", "trial": trial, "outcome": "reached"})
+    whole = path.read_bytes()
+    for cut in (20, 1):                  # mid-record, and only its newline
+        path.write_bytes(whole[:-cut])
+        assert [r["trial"] for r in ResultsFile.read(path)] == [0, 1]
+        resumed = ResultsFile(path, {"seed": 0})
+        resumed.add({"method": "dwa", "world": "w", "trial": 2, "outcome": "reached"})
+        resumed.add({"method": "dwa", "world": "w", "trial": 3, "outcome": "reached"})
+        assert [r["trial"] for r in ResultsFile.read(path)] == [0, 1, 2, 3]
+        assert ResultsFile.read_header(path)["seed"] == 0
+    path.write_bytes(whole[:15])         # only a torn header: a fresh file
+    assert ResultsFile.read_header(path) is None and ResultsFile.read(path) == []
+    ResultsFile(path, {"seed": 7})
+    assert ResultsFile.read_header(path)["seed"] == 7
+    path.write_bytes(whole.replace(b'"trial": 1', b'"trial": 1,,'))
+    with pytest.raises(ConfigError, match="line 3: not valid JSON"):
+        ResultsFile.read(path)
+    path.write_bytes(b"\xff\xfe" + whole)
+    with pytest.raises(ConfigError, match="cannot read results file: not UTF-8"):
+        ResultsFile.read(path)
+
+
 def test_a_failing_trial_is_recorded_and_the_others_still_run(tmp_path):
     from spot_vapor.config import load_config
 

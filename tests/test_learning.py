@@ -392,6 +392,16 @@ def test_resume_after_interruption_gives_the_same_weights_as_an_uninterrupted_ru
     assert [r["update"] for r in rows] == [2, 3, 4, 6]
 
 
+def test_a_fresh_run_starts_its_metrics_afresh_after_a_run_killed_before_its_first_checkpoint(tmp_path):
+    """The killed run left metrics rows and a torn last line, but no checkpoint: the new run's rows were appended
+    to them, glued onto the torn line."""
+    (tmp_path / "metrics.jsonl").write_text('{"update": 50, "critic_loss": 1.0}\n{"update": 100, "crit')
+    train(ToyDataset(uniform_actions), "toy", tmp_path, "bc", "none", tiny_learning(), updates=4, progress=False,
+          plot=False)
+    rows = [json.loads(line) for line in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    assert [r["update"] for r in rows] == [2, 4]
+
+
 def test_fresh_run_refuses_to_overwrite_an_existing_checkpoint(tmp_path):
     dataset = ToyDataset(uniform_actions)
     train(dataset, "toy", tmp_path, "bc", "none", tiny_learning(), updates=2, progress=False, plot=False)

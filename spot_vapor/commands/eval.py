@@ -67,8 +67,8 @@ def main(args) -> int:
     header = {"command": " ".join(sys.argv), "methods": methods, "worlds": [str(p) for p in world_paths],
               "trials": args.trials, "seed": args.seed, "config": to_dict(config)}
     done = ResultsFile.read(results_path)
-    if results_path.exists() and results_path.stat().st_size:      # a header, with or without finished trials
-        previous = json.loads(results_path.read_text().splitlines()[0])
+    previous = ResultsFile.read_header(results_path)
+    if previous is not None:      # a header, with or without finished trials
         # Methods may be added (or left out) on a resume: a trial's start jitter and vegetation seed depend on the
         # world, the trial number and --seed only, so new methods face the very same trials.
         for key in ("worlds", "trials", "seed"):

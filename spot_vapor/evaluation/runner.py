@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spot_vapor.atomic import open_append
+from spot_vapor.config import read_text
 from spot_vapor.evaluation.trials import TrialSpec, vary_world
 
 RESULTS_FORMAT = "spot-vapor-eval/1"
@@ -92,15 +94,17 @@ def _child(spec: TrialSpec, config, conn) -> None:
 
 
 class ResultsFile:
-    """Append-safe JSON-lines results: a header line, then one line per finished trial."""
+    """Append-safe JSON-lines results: a header line, then one line per finished trial. A torn last line (a crash
+    during a write) is cut before the first append, so the trial it held runs again and the file stays readable."""
 
     def __init__(self, path: Path, header: dict):
         self.path = Path(path)
-        if not self.path.exists() or self.path.stat().st_size == 0:
+        open_append(self.path).close()
+        if self.path.stat().st_size == 0:
             self._append({"format": RESULTS_FORMAT, **header})
 
     def _append(self, obj: dict) -> None:
-        with open(self.path, "a") as f:
+        with open_append(self.path) as f:
             f.write(json.dumps(obj, allow_nan=True) + "\n")
             f.flush()
             os.fsync(f.fileno())
@@ -110,27 +114,37 @@ class ResultsFile:
 
     @staticmethod
     def read(path: Path) -> list[dict]:
-        """Finished trial records; a torn last line (interrupted write) is ignored, a bad header is an error."""
+        """Finished trial records; a torn last line (no newline: an interrupted write) is ignored, a bad header or
+        any other line that is not JSON is an error naming the file and line."""
+        return ResultsFile._parse(path)[1]
+
+    @staticmethod
+    def read_header(path: Path) -> dict | None:
+        """The header line, or None while there is none (no file, an empty one, or only a torn first line)."""
+        return ResultsFile._parse(path)[0]
+
+    @staticmethod
+    def _parse(path: Path) -> tuple[dict | None, list[dict]]:
         from spot_vapor.config import ConfigError
 
         path = Path(path)
         if not path.exists():
-            return []
-        lines = path.read_text().splitlines()
-        records = []
+            return None, []
+        lines = read_text(path, what="results file").split("\n")
+        lines.pop()     # "" after the last newline, or a torn line (interrupted write): that trial runs again
+        header, records = None, []
         for number, line in enumerate(lines):
             try:
                 obj = json.loads(line)
             except json.JSONDecodeError:
-                if number == len(lines) - 1:
-                    break  # torn tail from an interrupt: that trial simply runs again
                 raise ConfigError(str(path), f"line {number + 1}", "not valid JSON") from None
             if number == 0:
                 if obj.get("format") != RESULTS_FORMAT:
                     raise ConfigError(str(path), "format", f"expected {RESULTS_FORMAT!r}, got {obj.get('format')!r}")
+                header = obj
                 continue
             records.append(obj)
-        return records
+        return header, records
 
 
 def run_trials(specs: list[TrialSpec], config, results: ResultsFile, workers: int, progress=sys.stderr,

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from spot_vapor.atomic import save_figure_atomic, write_text_atomic
-from spot_vapor.config import to_dict
+from spot_vapor.atomic import open_append, save_figure_atomic, write_text_atomic
+from spot_vapor.config import read_text, to_dict
 from spot_vapor.learning.algorithm import Algorithm, batch_to
 from spot_vapor.learning.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from spot_vapor.learning.config import ABLATIONS, ALGORITHMS, LearningConfig
@@ -118,7 +118,7 @@ def _rewrite_metrics_upto(path: Path, updates: int) -> None:
     if not path.exists():
         return
     kept = []
-    for line in path.read_text().splitlines():
+    for line in read_text(path).splitlines():
         try:
             row = json.loads(line)
         except json.JSONDecodeError:
@@ -130,7 +130,7 @@ def _rewrite_metrics_upto(path: Path, updates: int) -> None:
 
 def read_metrics(path: str | Path) -> list[dict]:
     rows = []
-    for line in Path(path).read_text().splitlines():
+    for line in read_text(path).splitlines():
         try:
             rows.append(json.loads(line))
         except json.JSONDecodeError:
@@ -194,10 +194,11 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
             raise CheckpointError(str(ckpt_path), "algorithm", f"does not fit this run ({exc})") from None
         resumed_from = algorithm.updates
         _rewrite_metrics_upto(metrics_path, resumed_from)
-    elif resume:
-        # Nothing to continue (e.g. stopped before the first checkpoint): say so rather than start silently.
-        warnings.warn(f"{ckpt_path}: no checkpoint to resume from: starting a fresh run", stacklevel=2)
-        if metrics_path.exists():
+    else:
+        if resume:
+            # Nothing to continue (e.g. stopped before the first checkpoint): say so rather than start silently.
+            warnings.warn(f"{ckpt_path}: no checkpoint to resume from: starting a fresh run", stacklevel=2)
+        if metrics_path.exists():   # rows of a run stopped before its first checkpoint: this one starts afresh
             _rewrite_metrics_upto(metrics_path, 0)
 
     def checkpoint():
@@ -212,7 +213,7 @@ def train(dataset, dataset_path: str, out_dir: str | Path, algo: str, ablation: 
     sums: dict[str, float] = {}
     count = 0
     last: dict = {}
-    with open(metrics_path, "a") as metrics_file:
+    with open_append(metrics_path) as metrics_file:
         while algorithm.updates < total:
             batch = batch_to(dataset.sample(learning.batch_size, rng, learning.train.mirror_augment,
                                               learning.train.terminal_fraction, learning.train.terminal_kind),
