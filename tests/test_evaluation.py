@@ -107,6 +107,20 @@ def test_a_resume_after_a_torn_last_line_keeps_every_trial(tmp_path):
         ResultsFile.read(path)
 
 
+def test_a_model_that_cannot_load_stops_the_evaluation_before_any_trial(tmp_path, capsys):
+    from spot_vapor.cli import main
+
+    corrupt = tmp_path / "vapor.pt"
+    corrupt.write_bytes(b"PK\x03\x04 not a torch file")
+    for model, named in ((f"vapor={corrupt}", str(corrupt)), (f"dwa={corrupt}", "the dwa planner takes no model")):
+        out = tmp_path / "eval"
+        assert main(["eval", "--methods", "vapor,dwa", "--worlds", "open", "--trials", "1", "--workers", "1",
+                     "--model", model, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and named in err
+        assert not out.exists()
+
+
 def test_a_failing_trial_is_recorded_and_the_others_still_run(tmp_path):
     from spot_vapor.config import load_config
 

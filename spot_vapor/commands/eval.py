@@ -36,7 +36,7 @@ def main(args) -> int:
     from spot_vapor.config import ConfigError, load_config, to_dict
     from spot_vapor.control.scorers import SCORER_NAMES
     from spot_vapor.evaluation import report
-    from spot_vapor.evaluation.runner import ResultsFile, run_trials
+    from spot_vapor.evaluation.runner import ResultsFile, check_scorers, run_trials
     from spot_vapor.evaluation.trials import make_specs
     from spot_vapor.sim.world import resolve_world
     from spot_vapor.validation import at_least, check_flags, seeds
@@ -57,6 +57,7 @@ def main(args) -> int:
     config = load_config(args.config)
     world_paths = [resolve_world(w) for w in args.worlds]
     specs = make_specs(methods, world_paths, args.trials, args.seed, model_paths)
+    check_scorers(specs, config)
 
     out = Path(args.out)
     results_path = out / "trials.jsonl"

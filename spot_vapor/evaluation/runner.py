@@ -60,6 +60,20 @@ def run_one(spec: TrialSpec, config) -> dict:
     }
 
 
+def check_scorers(specs: list[TrialSpec], config) -> None:
+    """Build each method's scorer once, here, before any trial: a model file that cannot load (missing, corrupt,
+    of another ablation) stops the evaluation with a ConfigError naming the file, where each of that method's
+    trials would fail inside its worker and the tables report 0 % success."""
+    from spot_vapor.control.scorers import BUILTIN, make_scorer
+
+    for method, model_path in dict.fromkeys((s.method, s.model_path) for s in specs):
+        if method not in BUILTIN:
+            import torch
+
+            torch.set_num_threads(1)  # as in the workers; and no thread pool in the parent they are forked from
+        make_scorer(method, config, model_path)
+
+
 def decimate(xy: np.ndarray, step: float = TRAJECTORY_STEP_M) -> np.ndarray:
     """Keep points at least ``step`` apart (and the last one): small files, same picture."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
