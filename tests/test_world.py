@@ -156,6 +156,11 @@ ERROR_CASES = [
     ("seed-float", lambda d: d.update(seed=1.5), "seed", "integer >= 0"),
     ("objects-not-list", lambda d: d.update(objects={"type": "tree"}), "objects", "expected a list"),
     ("wall-patch", lambda d: d["patches"][0].update(type="wall"), "patches[0].type", "expected one of"),
+    ("density-huge", lambda d: d["patches"][0].update(density=1e6), "patches[0].density",
+     "expected at most 50000 plants in the whole world"),
+    ("trees-too-many", lambda d: d["patches"][1].update(type="tree", density=200.0), "patches[1].density",
+     "expected at most 2000 trees and rocks"),
+    ("bounds-huge", lambda d: d["bounds"].update(xmax=1e6), "bounds", "expected at most 500 m on a side"),
 ]
 
 
@@ -183,6 +188,16 @@ def test_yaml_syntax_error_gives_line(tmp_path):
     with pytest.raises(WorldError, match=r"invalid YAML at line \d+") as info:
         load_world(path)
     assert str(path) in str(info.value)
+
+
+def test_a_binary_world_file_and_a_key_given_twice_are_errors_naming_the_file(tmp_path, capsys):
+    bad = tmp_path / "world.yaml"
+    bad.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))
+    assert cli_main(["world", "check", str(bad)]) == 2
+    assert capsys.readouterr().err.startswith(f"error: {bad}: cannot read world file: not UTF-8 text")
+    bad.write_text(yaml.safe_dump(BASE) + "name: twice\n")
+    assert cli_main(["world", "check", str(bad)]) == 2
+    assert "duplicate key 'name'" in capsys.readouterr().err
 
 
 def test_empty_and_non_mapping_files_are_errors(tmp_path):

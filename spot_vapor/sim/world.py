@@ -40,6 +40,12 @@ DEFAULT_STEM_RADIUS = {"grass": 0.01, "vine": 0.008}
 # Half-width of Spot's footprint plus a margin: no solid may come closer than this to the start position.
 START_CLEARANCE_M = 0.45
 
+# Size limits, so that a typo (density: 1000000) is an error rather than gigabytes and minutes: a world's side, and
+# how many plants it may hold in all (objects and patch members; solids are placed by dart throwing, O(n^2)).
+MAX_SIDE_M = 500.0
+MAX_PLANTS = 50_000
+MAX_SOLIDS = 2_000
+
 NAME_PATTERN = re.compile(r"[a-z0-9-]+")
 BUNDLED_WORLD_DIRS = (REPO_CONFIG_DIR / "worlds", PACKAGE_CONFIG_DIR / "worlds")
 
@@ -398,6 +404,8 @@ def parse_world(data: Any, source: str = "<memory>") -> World:
         r.fail("bounds.xmax", f"expected xmax > xmin, got xmin={bounds.xmin:g}, xmax={bounds.xmax:g}")
     if bounds.ymax <= bounds.ymin:
         r.fail("bounds.ymax", f"expected ymax > ymin, got ymin={bounds.ymin:g}, ymax={bounds.ymax:g}")
+    if max(bounds.width, bounds.height) > MAX_SIDE_M:
+        r.fail("bounds", f"{bounds.width:g} x {bounds.height:g} m; expected at most {MAX_SIDE_M:g} m on a side")
 
     s = r.mapping(data["start"], "start", ("x", "y", "yaw"), ("x", "y"))
     start = Pose2D(r.number(s["x"], "start.x"), r.number(s["y"], "start.y"), r.number(s.get("yaw", 0.0), "start.yaw"))
@@ -421,12 +429,31 @@ def parse_world(data: Any, source: str = "<memory>") -> World:
     )
     objects = _parse_list(r, data, "objects", _parse_object)
     patches = _parse_list(r, data, "patches", _parse_patch)
+    _check_plant_counts(r, objects, patches)
 
     world = World(name=name, bounds=bounds, start=start, goal=goal, description=description,
                   time_limit_s=time_limit, seed=seed, ground=ground, objects=objects, patches=patches,
                   source=str(source))
     _check_start_clear(r, world)
     return world
+
+
+def _check_plant_counts(r: _Reader, objects: tuple[Plant, ...], patches: tuple[Patch, ...]) -> None:
+    """At most MAX_PLANTS plants in all and MAX_SOLIDS solids; the patch that goes over names itself."""
+    plants, solids = len(objects), sum(1 for o in objects if o.solid)
+    for index, patch in enumerate(patches):
+        count = patch_count(patch)
+        plants += count
+        solids += count if patch.type in SOLID_TYPES else 0
+        if plants > MAX_PLANTS or solids > MAX_SOLIDS:
+            limit = f"{MAX_SOLIDS} trees and rocks" if solids > MAX_SOLIDS else f"{MAX_PLANTS} plants"
+            r.fail(f"patches[{index}].density", f"{patch.density:g} per m^2 over {patch.area:.4g} m^2 is {count:.4g} "
+                                                f"plants; expected at most {limit} in the whole world")
+
+
+def patch_count(patch: Patch) -> float:
+    """How many members a patch holds: round(density x area)."""
+    return round(patch.density * patch.area)
 
 
 def _check_start_clear(r: _Reader, world: World) -> None:
@@ -519,7 +546,7 @@ def _sample_region(rng: np.random.Generator, patch: Patch, count: int) -> np.nda
 
 def _expand_patch(world: World, index: int, patch: Patch) -> list[Plant]:
     rng = np.random.default_rng([world.seed, index])
-    count = int(round(patch.density * patch.area))
+    count = int(patch_count(patch))
     reflectivity = patch.reflectivity if patch.reflectivity is not None else DEFAULT_REFLECTIVITY[patch.type]
     r_lo, r_hi = patch.radius_range
     h_lo, h_hi = patch.height
