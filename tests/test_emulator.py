@@ -149,6 +149,18 @@ def test_estop_endpoint_going_silent_cuts_the_motors(emulator):
     assert any("silent" in e for e in events(server))
 
 
+def test_the_emulated_operator_estop_reports_itself_checking_in(emulator):
+    """The system status gives each endpoint's time since its last valid check-in, which a client reads to refuse
+    a silent endpoint: the emulated operator E-Stop must not look silent however long the emulator has run."""
+    server = emulator(external_estop=True)
+    robot = sdk_robot(server)
+    time.sleep(0.5)
+    (item,) = robot.ensure_client("estop").get_status(timeout=5).endpoints
+    assert item.endpoint.name == "emulated-operator-estop"
+    assert item.time_since_valid_response.seconds + item.time_since_valid_response.nanos * 1e-9 < 0.1
+    robot.time_sync.stop()
+
+
 def test_without_any_estop_endpoint_the_robot_is_estopped(emulator):
     server = emulator()
     robot = sdk_robot(server)

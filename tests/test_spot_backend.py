@@ -133,6 +133,34 @@ def test_an_operator_estop_is_used_and_never_replaced(emulator, env_credentials,
     assert not any("estop config replaced" in e for e in texts(server))
 
 
+@pytest.mark.parametrize("software_estop", [False, True])
+def test_an_estop_endpoint_that_stopped_checking_in_is_refused_before_power_on(emulator, env_credentials,
+                                                                                software_estop):
+    """Another client registered an E-Stop endpoint and went quiet: its timeout has not run out yet, so the stop
+    level still reads NONE, but the robot will cut the motors when it does. Refused by name, nothing powered."""
+    import bosdyn.client
+    import bosdyn.client.estop
+
+    server = emulator()
+    sdk = bosdyn.client.create_standard_sdk("other-client", cert_resource_glob=str(server.ca_path))
+    other = sdk.create_robot("127.0.0.1")
+    other.update_secure_channel_port(server.port)
+    other.authenticate("operator", PASSWORD, timeout=5)
+    other.time_sync.wait_for_sync(timeout_sec=5)
+    estop = bosdyn.client.estop.EstopEndpoint(other.ensure_client("estop"), "forgotten-estop", 4.0)
+    estop.force_simple_setup()
+    bosdyn.client.estop.EstopKeepAlive(estop).shutdown()    # one check-in at NONE, then silence
+    other.time_sync.stop()
+    time.sleep(2.2)                                          # past half its 4 s timeout, before the cut
+    backend = SpotBackend(None, "127.0.0.1", port=server.port, ca_path=str(server.ca_path), log=lambda s: None,
+                          software_estop=software_estop)
+    with pytest.raises(BackendError, match=r"E-Stop endpoint 'forgotten-estop' .* has not checked in for 2\.\d s of "
+                                           r"its 4\.0 s timeout"):
+        backend.connect()
+    assert "power on" not in texts(server) and not any("lease acquired" in e for e in texts(server))
+    assert sum("estop config replaced" in e for e in texts(server)) == 1       # the other client's alone
+
+
 def test_point_cloud_fallback_has_nan_intensity_and_says_so_loudly(emulator, env_credentials):
     server = emulator(velodyne_port=None)
     lines = []

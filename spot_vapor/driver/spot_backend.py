@@ -23,7 +23,8 @@ command-line argument, never logged, not kept after login.
 Lifecycle (Backend protocol, driver/base.py):
 - ``connect()``: SDK, login, time sync (waits for an estimate), directory, E-Stop check (or our own endpoint +
   keep-alive), body lease + LeaseKeepAlive, VLP-16 UDP receiver, body_tform_sensor from the point-cloud service.
-- ``stand()``: power on (refused without an active E-Stop), blocking stand.
+- ``stand()``: power on (refused without an active E-Stop, or when a registered endpoint has stopped checking in),
+  blocking stand.
 - ``send_velocity(vx, vy, wz, duration_s)``: ``synchro_velocity_command`` with ``end_time_secs = now + duration``
   (local clock; the SDK converts it to robot time with the time-sync estimate), duration at most
   ``max_command_duration_s`` (0.6 s): if the controller dies the robot stops by itself.
@@ -59,6 +60,9 @@ PASSWORD_ENV = "BOSDYN_CLIENT_PASSWORD"
 VELODYNE_PORT_ENV = "SPOT_VAPOR_VELODYNE_PORT"
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
 LOCAL_STEP_TIMEOUT_S = 3.0
+# An E-Stop endpoint silent for more than this share of its timeout is not checking in (the SDK's keep-alive checks
+# in every third of it): it would cut the motors when the timeout runs out.
+SILENT_ESTOP_FRACTION = 0.5
 
 
 def read_credentials() -> tuple[str, str]:
@@ -72,6 +76,11 @@ def read_credentials() -> tuple[str, str]:
         return username, password
     raise BackendError(f"no robot credentials: set {USERNAME_ENV} and {PASSWORD_ENV} in the environment "
                        "(or run interactively to be prompted); they are never taken from the command line")
+
+
+def _seconds(value) -> float:
+    """A protobuf Duration or Timestamp in seconds."""
+    return value.seconds + value.nanos * 1e-9
 
 
 def _stderr(msg: str) -> None:
@@ -131,7 +140,7 @@ class SpotBackend(BackendBase):
     def _skew_s(self) -> float:
         """Robot clock minus local clock (s), from the time-sync estimate."""
         skew = self._robot.time_sync.endpoint.clock_skew
-        return skew.seconds + skew.nanos * 1e-9
+        return _seconds(skew)
 
     # ---------------------------------------------------------------------------------------------- connect
     def connect(self) -> None:
@@ -211,6 +220,9 @@ class SpotBackend(BackendBase):
         self._connected_at = time.time()
 
     def _require_external_estop(self, estop_client) -> None:
+        """Before powering on: an operator E-Stop endpoint is registered, every registered endpoint is checking in,
+        and none asserts a stop. An endpoint that another client left registered and stopped checking in would cut
+        the motors when its timeout runs out, seconds into the run: it is refused here, by name."""
         from bosdyn.api import estop_pb2
 
         status = estop_client.get_status(timeout=self._timeout())
@@ -218,6 +230,15 @@ class SpotBackend(BackendBase):
             raise BackendError("the robot has no E-Stop endpoint: an operator E-Stop (tablet or the SDK's estop "
                                "example) must run before spot-vapor may power the robot on; pass --software-estop "
                                "only where no operator E-Stop is possible (e.g. the emulator)")
+        for item in status.endpoints:
+            timeout = _seconds(item.endpoint.timeout)
+            silent = _seconds(item.time_since_valid_response)
+            if timeout > 0 and silent > SILENT_ESTOP_FRACTION * timeout:
+                raise BackendError(
+                    f"the E-Stop endpoint {item.endpoint.name!r} (role {item.endpoint.role}) has not checked in for "
+                    f"{silent:.1f} s of its {timeout:.1f} s timeout: the robot would cut its motors when that runs "
+                    "out. Restart that E-Stop (or deregister it from the client that registered it), then retry; "
+                    "spot-vapor never replaces another client's E-Stop configuration")
         if status.stop_level != estop_pb2.ESTOP_LEVEL_NONE:
             raise BackendError("the robot is E-Stopped by its operator E-Stop: release it, then retry")
 
@@ -372,7 +393,7 @@ class SpotBackend(BackendBase):
         except Exception as exc:
             raise self._fail(exc, "reading the point cloud") from None
         cloud = response[0].point_cloud
-        stamp = cloud.source.acquisition_time.seconds + cloud.source.acquisition_time.nanos * 1e-9
+        stamp = _seconds(cloud.source.acquisition_time)
         return Scan(points=cloud_to_body_points(cloud), time_s=stamp - self._skew_s(), source="point-cloud-service")
 
     # ---------------------------------------------------------------------------------------------- time

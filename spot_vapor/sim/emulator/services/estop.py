@@ -5,6 +5,8 @@ Semantics that matter for safety:
   checked in at ESTOP_LEVEL_NONE within its timeout (EmulatedRobot.stop_level / _check_estop_timeouts).
 - A check-in is valid only with response == ~challenge (64-bit); each valid check-in issues a new challenge.
 - Deregistering or replacing the configuration while motors are on is refused (STATUS_MOTORS_ON), as on a robot.
+- The system status reports each endpoint's time since its last valid check-in, as a robot does (a client refuses to
+  power on next to an endpoint that went silent); the emulated operator E-Stop checks in all the time.
 """
 
 from __future__ import annotations
@@ -143,5 +145,6 @@ class EstopServicer(estop_service_pb2_grpc.EstopServiceServicer):
                 item = response.status.endpoints.add()
                 _to_proto(ep, item.endpoint)
                 item.stop_level = ep.level
-                set_duration(item.time_since_valid_response, max(0.0, now - ep.last_valid_checkin))
+                since = 0.0 if ep.external else max(0.0, now - ep.last_valid_checkin)
+                set_duration(item.time_since_valid_response, since)
             response.status.stop_level = robot.stop_level()
