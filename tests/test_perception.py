@@ -342,6 +342,11 @@ def test_perception_loads_the_model_named_in_the_config(tmp_path):
     assert perception.stability_model.info["source"] == "mine"
     with pytest.raises(StabilityModelError, match="missing.json"):
         Perception(PerceptionConfig(stability_model_path=str(tmp_path / "missing.json")))
+    (tmp_path / "binary.json").write_bytes(b"\x1f\x8b\x08\x00 gzip, not JSON")
+    with pytest.raises(StabilityModelError, match="binary.json: cannot read stability model file: not UTF-8"):
+        Perception(PerceptionConfig(stability_model_path=str(tmp_path / "binary.json")))
+    from spot_vapor.config import ConfigError
+    assert issubclass(StabilityModelError, ConfigError)     # the CLI's error: line and exit 2, not a traceback
 
 
 # ---------------------------------------------------------------- in the simulator (real components)

@@ -89,22 +89,21 @@ class RunLog:
 
 def read_run_log(path: str | Path) -> tuple[dict, list[dict], dict | None]:
     """(header, tick records, result or None). A torn last line (crash mid-write) is ignored."""
-    from spot_vapor.config import ConfigError
+    from spot_vapor.config import ConfigError, read_text
 
     header, ticks, result = None, [], None
-    with open(path, encoding="utf-8") as f:
-        for number, line in enumerate(f, 1):
-            try:
-                record = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            kind = record.get("type")
-            if kind == "header":
-                header = record
-            elif kind == "tick":
-                ticks.append(record)
-            elif kind == "result":
-                result = record
+    for line in read_text(path, what="run log").splitlines():
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        kind = record.get("type")
+        if kind == "header":
+            header = record
+        elif kind == "tick":
+            ticks.append(record)
+        elif kind == "result":
+            result = record
     if header is None or header.get("format") != LOG_FORMAT:
         raise ConfigError(str(path), "format", f"not a {LOG_FORMAT} run log")
     return header, ticks, result

@@ -38,6 +38,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from spot_vapor.atomic import atomic_file
+from spot_vapor.config import ConfigError, read_text
 from spot_vapor.driver.types import JOINT_NAMES, LEGS, RobotState
 
 STABILITY_FORMAT = "spot-vapor-stability-pca/1"
@@ -52,7 +53,7 @@ _HIP_INDICES = np.array([JOINT_NAMES.index(f"{leg}.{j}") for leg in LEGS for j i
 DEFAULT_MODEL_PATH = Path(__file__).resolve().parent.parent / "data" / "stability_pca.json"
 
 
-class StabilityModelError(ValueError):
+class StabilityModelError(ConfigError):
     """A stability model file or dict is invalid; the message names the source and the key."""
 
 
@@ -111,11 +112,11 @@ class StabilityModel:
     @classmethod
     def from_dict(cls, data: Any, source: str = "<stability model>") -> "StabilityModel":
         if not isinstance(data, dict):
-            raise StabilityModelError(f"{source}: expected a JSON object")
+            raise StabilityModelError(source, "", "expected a JSON object")
         if data.get("format") != STABILITY_FORMAT:
-            raise StabilityModelError(f"{source}: format: expected {STABILITY_FORMAT!r}, got {data.get('format')!r}")
+            raise StabilityModelError(source, "format", f"expected {STABILITY_FORMAT!r}, got {data.get('format')!r}")
         if list(data.get("feature_names", [])) != list(FEATURE_NAMES):
-            raise StabilityModelError(f"{source}: feature_names: expected {list(FEATURE_NAMES)}")
+            raise StabilityModelError(source, "feature_names", f"expected {list(FEATURE_NAMES)}")
         shapes = {"mean": (NUM_FEATURES,), "scale": (NUM_FEATURES,), "pca_mean": (NUM_FEATURES,),
                   "components": (2, NUM_FEATURES), "explained_variance": (2,)}
         arrays = {}
@@ -123,17 +124,17 @@ class StabilityModel:
             try:
                 value = np.asarray(data[key], dtype=np.float64)
             except KeyError:
-                raise StabilityModelError(f"{source}: {key}: required key is missing") from None
+                raise StabilityModelError(source, key, "required key is missing") from None
             except (TypeError, ValueError):
-                raise StabilityModelError(f"{source}: {key}: expected numbers") from None
+                raise StabilityModelError(source, key, "expected numbers") from None
             if value.shape != shape or not np.all(np.isfinite(value)):
-                raise StabilityModelError(f"{source}: {key}: expected {shape} finite numbers, got shape {value.shape}")
+                raise StabilityModelError(source, key, f"expected {shape} finite numbers, got shape {value.shape}")
             arrays[key] = value
         if np.any(arrays["scale"] <= 0):
-            raise StabilityModelError(f"{source}: scale: every value must be > 0")
+            raise StabilityModelError(source, "scale", "every value must be > 0")
         smoothing = data.get("smoothing_ticks")
         if isinstance(smoothing, bool) or not isinstance(smoothing, int) or smoothing < 1:
-            raise StabilityModelError(f"{source}: smoothing_ticks: expected an integer >= 1, got {smoothing!r}")
+            raise StabilityModelError(source, "smoothing_ticks", f"expected an integer >= 1, got {smoothing!r}")
         info = data.get("info", {})
         return cls(smoothing_ticks=smoothing, info=info if isinstance(info, dict) else {"note": str(info)},
                    **arrays)
@@ -148,12 +149,11 @@ class StabilityModel:
 def load_stability_model(path: str | Path | None = None) -> StabilityModel:
     """Load a model JSON; ``None`` or "" loads the shipped default spot_vapor/data/stability_pca.json."""
     path = Path(path) if path else DEFAULT_MODEL_PATH
+    text = read_text(path, StabilityModelError, "stability model file")
     try:
-        data = json.loads(path.read_text())
-    except OSError as exc:
-        raise StabilityModelError(f"{path}: cannot read file: {exc.strerror or exc}") from None
+        data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise StabilityModelError(f"{path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
+        raise StabilityModelError(str(path), "", f"invalid JSON at line {exc.lineno}: {exc.msg}") from None
     return StabilityModel.from_dict(data, str(path))
 
 
