@@ -510,16 +510,29 @@ def test_entrapment_is_judged_on_net_motion_not_on_jittering_rates():
 
     command, dt = (0.0, 0.0, 0.6), 0.1
 
-    def poses(net_rate):
-        return [(0.0, 0.0, net_rate * k * dt + 0.1 * math.sin(2 * math.pi * 1.5 * k * dt)) for k in range(40)]
+    def run(net_rate, detector=None):
+        detector = detector or EntrapmentDetector()
+        return [detector.update(k * dt, command, (0.0, 0.0, net_rate * k * dt + 0.1 * math.sin(3 * math.pi * k * dt)))
+                for k in range(40)]
 
-    held, free = EntrapmentDetector(dt_s=dt), EntrapmentDetector(dt_s=dt)
-    flags = [held.update(command, p) for p in poses(0.03)]
-    assert not any(flags[:20]) and flags[-1]                   # judged once the 2 s window is full
-    assert not any(free.update(command, p) for p in poses(0.55))
-    still = EntrapmentDetector(dt_s=dt)                         # no command: nothing to judge
-    assert not any(still.update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) for _ in range(40))
-    assert not EntrapmentDetector(dt_s=dt).update(command, (math.nan, 0.0, 0.0))
+    held = run(0.03)
+    assert not any(held[:20]) and held[-1]                     # judged once the 2 s window is full
+    assert not any(run(0.55))
+    still = EntrapmentDetector()                                # no command: nothing to judge
+    assert not any(still.update(k * dt, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) for k in range(40))
+    assert not EntrapmentDetector().update(0.0, command, (math.nan, 0.0, 0.0))
+
+
+def test_a_robot_that_follows_a_turn_and_a_turn_back_is_not_entrapped():
+    """Commanded right at 0.7 rad/s, then left, then backing off: the body does just that. The commands ask for
+    little net turn and the body gives it; what they ask for is their dead reckoning, not their mean magnitude."""
+    from spot_vapor.control.outcome import EntrapmentDetector
+
+    detector, yaw, x, dt = EntrapmentDetector(), 0.0, 0.0, 0.1
+    commands = [(0.0, 0.0, -0.7)] * 10 + [(0.0, 0.0, 0.14)] * 10 + [(-0.38, 0.0, 0.56)] * 5 + [(0.0, 0.0, 0.0)] * 20
+    for k, (vx, _, wz) in enumerate(commands, 1):
+        yaw, x = yaw + wz * dt, x + vx * dt
+        assert not detector.update(k * dt, (vx, 0.0, wz), (x, 0.0, yaw)), k
 
 
 def test_drive_clamps_the_command_to_the_backend_s_limits_and_judges_entrapment_on_what_it_sent():

@@ -30,14 +30,15 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a text summary")
 
 
-def drive(backend, velocity: tuple[float, float, float], duration_s: float) -> dict:
-    """Hold ``velocity`` on a connected ``backend`` for ``duration_s``; return the summary (see module doc)."""
+def drive(backend, velocity: tuple[float, float, float], duration_s: float, entrapment_window_s: float = 2.0) -> dict:
+    """Hold ``velocity`` on a connected ``backend`` for ``duration_s``; return the summary (see module doc).
+    ``entrapment_window_s``: the loop's ``control.entrapment_window_s`` (main passes the configuration's)."""
     from spot_vapor.control.outcome import EntrapmentDetector, path_length
 
     requested = tuple(float(v) for v in velocity)
     vx, vy, wz = (max(-m, min(m, v)) for v, m in zip(requested, backend.velocity_limits))
     backend.stand()
-    detector = EntrapmentDetector(dt_s=RESEND_PERIOD_S)
+    detector = EntrapmentDetector(window_s=entrapment_window_s)
     start = backend.now()
     first = backend.read_state()
     samples = [(first.time_s, first.x, first.y, first.yaw)]
@@ -53,7 +54,7 @@ def drive(backend, velocity: tuple[float, float, float], duration_s: float) -> d
         samples.append((st.time_s, st.x, st.y, unwrapped_yaw))
         currents.append(st.battery_current_a)
         loads.append(st.joint_load)
-        detector.update((vx, vy, wz), (st.x, st.y, st.yaw))
+        detector.update(st.time_s, (vx, vy, wz), (st.x, st.y, st.yaw))
     backend.stop()
     final = backend.read_state()
     xy = np.array([(s[1], s[2]) for s in samples])
@@ -89,7 +90,7 @@ def main(args) -> int:
     world = load_world_from_args(args, default="demo" if args.backend == "sim" else None)
     wall0 = time.perf_counter()
     with make_backend(args, config, world) as backend:
-        summary = drive(backend, tuple(args.velocity), args.duration)
+        summary = drive(backend, tuple(args.velocity), args.duration, config.control.entrapment_window_s)
     wall = time.perf_counter() - wall0
     summary.update({"backend": args.backend, "world": world.name if world else None,
                     "world_file": world.source if world else None, "seed": seed, "wall_time_s": wall,

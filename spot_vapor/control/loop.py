@@ -184,7 +184,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
     route = RoutePlanner(ctl.route)
     recovery = Recovery(ctl.recovery, 1.0 / ctl.rate_hz, config.perception.robot_box)
     safety = Safety(ctl)
-    entrapment = EntrapmentDetector(window_s=ctl.entrapment_window_s, dt_s=1.0 / ctl.rate_hz)
+    entrapment = EntrapmentDetector(window_s=ctl.entrapment_window_s)
     policy = is_policy(scorer)
     planning_mode = getattr(scorer, "planning_mode", "context")
     follows_route = not policy and getattr(scorer, "follows_route", True)
@@ -267,7 +267,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                     outcome, message = "out_of_bounds", f"left the world bounds at ({pose[0]:.2f}, {pose[1]:.2f})"
                 elif goal_distance <= tolerance:
                     outcome, message = "reached", f"within {goal_distance:.2f} m of the goal"
-                elif entrapment.update(tuple(command), (state.x, state.y, state.yaw)):
+                elif entrapment.update(state.time_s, tuple(command), (state.x, state.y, state.yaw)):
                     outcome, message = "entrapped", (f"moved under {entrapment.fraction:.0%} of the commanded "
                                                      f"motion over {entrapment.window_s:g} s")
                 elif elapsed >= limit_s:

@@ -3,36 +3,66 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
-from spot_vapor.control.progress import StuckDetector
+from spot_vapor.control.progress import ANGULAR_MIN_RAD_S, LINEAR_MIN_M_S
 
 # How a run can end (the control loop's and the evaluation's vocabulary).
 OUTCOMES = ("reached", "collision", "entrapped", "timeout", "out_of_bounds", "error", "stopped")
 
 
 class EntrapmentDetector:
-    """Entrapped: over the last ``window_s`` the body moved less than ``fraction`` of the distance the commands asked
-    for or, when only turning was asked for, turned less than ``fraction`` of the commanded angle. The rule of
-    progress.StuckDetector (net displacement and net yaw from odometry, against the mean commanded speeds), here with
-    the outcome's window and fraction, and latched: once entrapped, always entrapped.
+    """Entrapped: over the last ``window_s`` the body got less than ``fraction`` of the way the commands asked for.
 
-    Judged on where the body got to, not on instantaneous speeds: a trotting body's velocity swings with every step,
-    and a robot turning in vines jitters in yaw at well over 10 % of the command while it turns by a few per cent.
+    Judged on net motion, not on instantaneous speeds (a trotting body's velocity swings with every step; a robot
+    turning in vines jitters in yaw at well over 10 % of the command while it turns by a few per cent). The way the
+    commands asked for is their dead reckoning over the window: the commanded body velocities integrated along the
+    heading the body actually had, as a displacement and a yaw change; the body's own are the net change of its
+    odometry pose. A component whose commanded change is below ``LINEAR_MIN_M_S`` / ``ANGULAR_MIN_RAD_S`` times
+    the window places no condition (turning in place is judged on yaw alone, a command that turned one way and
+    then back asks for no net turn); with no component commanded nothing is judged. Entrapped when every
+    commanded component fell short; latched: once entrapped, always entrapped.
 
-    ``update(command, pose)`` once per tick of ``dt_s``: ``command`` (vx, vy, wz) is the one that was held
-    up to this tick (what was sent), ``pose`` the odom (x, y, yaw). A tick without a finite pose is skipped.
+    ``update(time_s, command, pose)`` once per tick: ``command`` (vx, vy, wz) is the one held since the previous
+    tick (what was sent), ``pose`` the odom (x, y, yaw) now. A tick without a finite pose is skipped.
     """
 
-    def __init__(self, window_s: float = 2.0, fraction: float = 0.1, dt_s: float = 0.1):
+    def __init__(self, window_s: float = 2.0, fraction: float = 0.1):
         self.window_s, self.fraction = float(window_s), float(fraction)
-        self._stuck = StuckDetector(window_s, fraction, dt_s)
         self.entrapped = False
+        # (t, x, y, unwrapped yaw, commanded x, y and yaw so far: the dead reckoning)
+        self._history: deque = deque()
 
-    def update(self, command: tuple[float, float, float], pose: tuple[float, float, float]) -> bool:
-        if not self.entrapped and all(math.isfinite(float(v)) for v in pose):
-            self.entrapped = self._stuck.update(*(float(v) for v in pose), command)
+    def update(self, time_s: float, command: tuple[float, float, float], pose: tuple[float, float, float]) -> bool:
+        t, (x, y, yaw) = float(time_s), (float(v) for v in pose)
+        if self.entrapped or not all(math.isfinite(v) for v in (t, x, y, yaw)):
+            return self.entrapped
+        h = self._history
+        if not h:
+            h.append((t, x, y, yaw, 0.0, 0.0, 0.0))
+            return False
+        t0, _, _, yaw0, cx, cy, cyaw = h[-1]
+        dt = t - t0
+        if dt <= 0:
+            return False
+        vx, vy, wz = (float(v) for v in command)
+        c, s = math.cos(yaw0), math.sin(yaw0)
+        h.append((t, x, y, yaw0 + math.remainder(yaw - yaw0, 2 * math.pi),
+                  cx + (c * vx - s * vy) * dt, cy + (s * vx + c * vy) * dt, cyaw + wz * dt))
+        while len(h) > 2 and t - h[1][0] >= self.window_s - 1e-9:
+            h.popleft()
+        start, now = h[0], h[-1]
+        window = now[0] - start[0]
+        if window < self.window_s - 1e-9:
+            return False
+        asked = (math.hypot(now[4] - start[4], now[5] - start[5]), abs(now[6] - start[6]))
+        got = (math.hypot(now[1] - start[1], now[2] - start[2]), abs(now[3] - start[3]))
+        floors = (LINEAR_MIN_M_S * window, ANGULAR_MIN_RAD_S * window)
+        commanded = [a >= f for a, f in zip(asked, floors)]
+        short = [g < self.fraction * a for g, a in zip(got, asked)]
+        self.entrapped = any(commanded) and all(s or not c for s, c in zip(short, commanded))
         return self.entrapped
 
 
