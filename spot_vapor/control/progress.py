@@ -2,8 +2,8 @@
 
 Stuck: over the last ``window_s`` the body moved (or, when only turning was asked for, turned) less than
 ``fraction`` of what the commands asked for. Judged on odometry displacement, not on instantaneous speed: a robot
-caught in vines or pressed into a bush jitters at 0.1-0.5 m/s while going nowhere, which the entrapment outcome
-(outcome.EntrapmentDetector: speeds under 10 % of the command) does not catch.
+caught in vines or pressed into a bush jitters at 0.1-0.5 m/s while going nowhere. The entrapment outcome
+(outcome.EntrapmentDetector) is judged on net motion too, against the commands' dead reckoning, over 2 s at 10 %.
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Recovery from being stuck (Nav2's recovery behaviours, one of them): back away and remember why.
 
-A robot pressed into a bush's edge with a 0.7 rad/s turn commanded trots in place: its speeds jitter above the
-entrapment threshold, so the trial neither progresses nor ends, and the critic, seeing the same maps, asks for the
-same command (scenario 1 and 3 runs sat like that for 70 s). When the StuckDetector (progress.py) fires:
+A robot pressed into a bush's edge with a 0.7 rad/s turn commanded trots in place, and while it still gets more
+than the entrapment outcome's 10 % of the way (outcome.EntrapmentDetector) the trial neither progresses nor ends,
+and the critic, seeing the same maps, asks for the same command (scenario 1 and 3 runs sat like that for 70 s). When the StuckDetector (progress.py) fires:
 
 1. the cells just ahead of the body in the direction it was pushing (``mark_depth_m`` deep, Spot's width wide) are
    marked dense in the terrain memory, so the route planner stops leading there;
