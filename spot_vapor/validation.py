@@ -24,6 +24,8 @@ _BOUNDS = ("[]", "(]", "[)", "()")
 
 # Seeds of the configuration and of command-line flags: what every random generator in use (numpy, torch) accepts.
 SEED_MAX = 2**32 - 1
+# Worker processes a command may start (eval, collect): one simulator each.
+MAX_WORKERS = 1024
 
 
 def _number(x: Any) -> str:

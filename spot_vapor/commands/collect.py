@@ -35,9 +35,10 @@ def add_arguments(parser):
 def main(args) -> int:
     from spot_vapor.config import ConfigError, load_config
     from spot_vapor.learning.collect import collect, summarise
-    from spot_vapor.validation import at_least, check_flags, positive, seeds
+    from spot_vapor.validation import MAX_WORKERS, at_least, check_flags, positive, seeds, within
 
-    check_flags(args, at_least(args, 1, "worlds", "workers") + positive(args, "minutes") + seeds(args, "seed"))
+    check_flags(args, at_least(args, 1, "worlds") + within(args, 1, MAX_WORKERS, "workers") + positive(args, "minutes") +
+                seeds(args, "seed"))
     overrides = {}
     if args.driver:
         overrides["learning.collect.driver"] = args.driver

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 DEFAULT_WORLDS = ("scenario1", "scenario2", "scenario3", "scenario4")
+MAX_TRIALS = 10_000       # per method and world: every trial's spec is made up front
 
 
 def add_arguments(parser):
@@ -39,15 +40,14 @@ def main(args) -> int:
     from spot_vapor.evaluation.runner import ResultsFile, check_scorers, run_trials
     from spot_vapor.evaluation.trials import make_specs
     from spot_vapor.sim.world import resolve_world
-    from spot_vapor.validation import at_least, check_flags, seeds
+    from spot_vapor.validation import MAX_WORKERS, check_flags, seeds, within
 
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     for m in methods:
         if m not in SCORER_NAMES:
             raise ConfigError("--methods", m, f"unknown method; known: {', '.join(SCORER_NAMES)}")
-    if args.trials < 1:
-        raise ConfigError("--trials", "", "expected at least 1 trial")
-    check_flags(args, at_least(args, 1, "workers") + seeds(args, "seed"))
+    check_flags(args, within(args, 1, MAX_TRIALS, "trials") + within(args, 1, MAX_WORKERS, "workers") +
+                seeds(args, "seed"))
     model_paths = {}
     for item in args.model:
         method, sep, path = item.partition("=")

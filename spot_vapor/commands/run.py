@@ -91,8 +91,8 @@ def _check_goal(goal, world) -> None:
         x, y, _ = compose((s.x, s.y, s.yaw), (goal[0], goal[1], 0.0))
         if not b.contains(x, y):
             raise ConfigError("--goal", "", f"{goal[0]:g} {goal[1]:g} from the start is ({x:g}, {y:g}) in world "
-                                      f"{world.name}, outside its bounds x [{b.xmin:g}, {b.xmax:g}], "
-                                      f"y [{b.ymin:g}, {b.ymax:g}]")
+                                            f"{world.name}, outside its bounds x [{b.xmin:g}, {b.xmax:g}], "
+                                            f"y [{b.ymin:g}, {b.ymax:g}]")
 
 
 def format_result(s: dict) -> str:
