@@ -36,21 +36,16 @@ def test_out_of_range_value_is_rejected(tmp_path):
         load_config(bad)
 
 
-def test_yaml_syntax_error_names_file(tmp_path):
+@pytest.mark.parametrize("text, message", [
+    ("control: [\n", "invalid YAML"),
+    ("control:\n  rate_hz: 10\n  rate_hz: 20\n",        # a key given twice: an error naming it and both lines
+     r"bad\.yaml: invalid YAML at line 3, column 3: duplicate key 'rate_hz' \(first given at line 2\)"),
+    ("seed: 1\nseed: 1\n", "duplicate key 'seed'"),
+])
+def test_yaml_syntax_error_names_file(tmp_path, text, message):
     bad = tmp_path / "bad.yaml"
-    bad.write_text("control: [\n")
-    with pytest.raises(ConfigError, match="invalid YAML"):
-        load_config(bad)
-
-
-def test_a_key_given_twice_is_an_error_naming_the_key_and_both_lines(tmp_path):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("control:\n  rate_hz: 10\n  rate_hz: 20\n")
-    with pytest.raises(ConfigError, match=r"bad\.yaml: invalid YAML at line 3, column 3: duplicate key 'rate_hz' "
-                                          r"\(first given at line 2\)"):
-        load_config(bad)
-    bad.write_text("seed: 1\nseed: 1\n")
-    with pytest.raises(ConfigError, match="duplicate key 'seed'"):
+    bad.write_text(text)
+    with pytest.raises(ConfigError, match=message):
         load_config(bad)
 
 

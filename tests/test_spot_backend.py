@@ -64,6 +64,18 @@ def env_credentials(monkeypatch):
     monkeypatch.setenv("BOSDYN_CLIENT_PASSWORD", PASSWORD)
 
 
+def sdk_client(server, name):
+    """Another client of the emulated robot (the unmodified SDK), logged in and time-synced."""
+    import bosdyn.client
+
+    sdk = bosdyn.client.create_standard_sdk(name, cert_resource_glob=str(server.ca_path))
+    robot = sdk.create_robot("127.0.0.1")
+    robot.update_secure_channel_port(server.port)
+    robot.authenticate("operator", PASSWORD, timeout=5)
+    robot.time_sync.wait_for_sync(timeout_sec=5)
+    return robot
+
+
 def velocity_durations(server):
     """Durations (s) of every velocity command as the emulator measured them on the robot clock."""
     return [float(m.group(1)) for _, text in server.robot.events
@@ -138,15 +150,10 @@ def test_an_estop_endpoint_that_stopped_checking_in_is_refused_before_power_on(e
                                                                                 software_estop):
     """Another client registered an E-Stop endpoint and went quiet: its timeout has not run out yet, so the stop
     level still reads NONE, but the robot will cut the motors when it does. Refused by name, nothing powered."""
-    import bosdyn.client
     import bosdyn.client.estop
 
     server = emulator()
-    sdk = bosdyn.client.create_standard_sdk("other-client", cert_resource_glob=str(server.ca_path))
-    other = sdk.create_robot("127.0.0.1")
-    other.update_secure_channel_port(server.port)
-    other.authenticate("operator", PASSWORD, timeout=5)
-    other.time_sync.wait_for_sync(timeout_sec=5)
+    other = sdk_client(server, "other-client")
     estop = bosdyn.client.estop.EstopEndpoint(other.ensure_client("estop"), "forgotten-estop", 4.0)
     estop.force_simple_setup()
     bosdyn.client.estop.EstopKeepAlive(estop).shutdown()    # one check-in at NONE, then silence
@@ -283,7 +290,6 @@ def test_record_logs_an_operator_driven_session_without_taking_the_lease(emulato
     """An SDK client (the "tablet") holds the lease and drives; `spot-vapor record` only observes and logs."""
     import threading
 
-    import bosdyn.client
     import bosdyn.client.estop
     import bosdyn.client.lease
     from bosdyn.client.robot_command import RobotCommandBuilder, RobotCommandClient, blocking_stand
@@ -291,11 +297,7 @@ def test_record_logs_an_operator_driven_session_without_taking_the_lease(emulato
     from spot_vapor.learning.rawlog import read_rawlog
 
     server = emulator(sim=KinematicStandIn(wall_radius_m=4.0))   # a wall close enough to show in the maps
-    sdk = bosdyn.client.create_standard_sdk("tablet", cert_resource_glob=str(server.ca_path))
-    tablet = sdk.create_robot("127.0.0.1")
-    tablet.update_secure_channel_port(server.port)
-    tablet.authenticate("operator", PASSWORD, timeout=5)
-    tablet.time_sync.wait_for_sync(timeout_sec=5)
+    tablet = sdk_client(server, "tablet")
     estop = bosdyn.client.estop.EstopEndpoint(tablet.ensure_client("estop"), "tablet-estop", 9.0)
     estop.force_simple_setup()
     stop_driving = threading.Event()
