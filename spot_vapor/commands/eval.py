@@ -13,6 +13,7 @@ from pathlib import Path
 # band of tall grass, a hedge beside a rock wall of its height, a forest with undergrowth.
 DEFAULT_WORLDS = ("scenario1", "scenario2", "scenario3", "scenario4", "vine-gate", "grass-band", "hedge-wall",
                   "forest-undergrowth")
+MAX_TRIALS = 10_000       # per method and world: every trial's spec is made up front
 
 
 def add_arguments(parser):
@@ -42,16 +43,17 @@ def main(args) -> int:
     from spot_vapor.config import ConfigError, load_config, to_dict
     from spot_vapor.control.scorers import SCORER_NAMES
     from spot_vapor.evaluation import report
-    from spot_vapor.evaluation.runner import ResultsFile, run_trials
+    from spot_vapor.evaluation.runner import ResultsFile, check_scorers, run_trials
     from spot_vapor.evaluation.trials import make_specs
     from spot_vapor.sim.world import resolve_world
+    from spot_vapor.validation import MAX_WORKERS, check_flags, seeds, within
 
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     for m in methods:
         if m not in SCORER_NAMES:
             raise ConfigError("--methods", m, f"unknown method; known: {', '.join(SCORER_NAMES)}")
-    if args.trials < 1:
-        raise ConfigError("--trials", "", "expected at least 1 trial")
+    check_flags(args, within(args, 1, MAX_TRIALS, "trials") + within(args, 1, MAX_WORKERS, "workers") +
+                seeds(args, "seed"))
     model_paths = {}
     for item in args.model:
         method, sep, path = item.partition("=")
@@ -61,6 +63,7 @@ def main(args) -> int:
     config = load_config(args.config)
     world_paths = [resolve_world(w) for w in args.worlds]
     specs = make_specs(methods, world_paths, args.trials, args.seed, model_paths, setting=args.setting)
+    check_scorers(specs, config)
 
     out = Path(args.out)
     results_path = out / "trials.jsonl"
@@ -71,8 +74,8 @@ def main(args) -> int:
     header = {"command": " ".join(sys.argv), "methods": methods, "worlds": [str(p) for p in world_paths],
               "trials": args.trials, "seed": args.seed, "setting": args.setting, "config": to_dict(config)}
     done = ResultsFile.read(results_path)
-    if results_path.exists() and results_path.stat().st_size:      # a header, with or without finished trials
-        previous = json.loads(results_path.read_text().splitlines()[0])
+    previous = ResultsFile.read_header(results_path)
+    if previous is not None:      # a header, with or without finished trials
         # Methods may be added (or left out) on a resume: a trial's start jitter and vegetation seed depend on the
         # world, the trial number and --seed only, so new methods face the very same trials.
         for key in ("worlds", "trials", "seed", "setting"):

@@ -3,44 +3,66 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections import deque
 
 import numpy as np
+
+from spot_vapor.control.progress import ANGULAR_MIN_RAD_S, LINEAR_MIN_M_S
 
 # How a run can end (the control loop's and the evaluation's vocabulary).
 OUTCOMES = ("reached", "collision", "entrapped", "timeout", "out_of_bounds", "error", "stopped")
 
 
-@dataclass
 class EntrapmentDetector:
-    """Entrapped: for ``window_s`` or more, while a non-zero command was held, the measured linear and angular
-    speeds both stayed under ``fraction`` of what was commanded.
+    """Entrapped: over the last ``window_s`` the body got less than ``fraction`` of the way the commands asked for.
 
-    A component that is not commanded (|command| below ``eps``) places no condition: turning in place with a
-    pure yaw command is entrapped when the yaw rate stays under 10% of the command, however the body drifts.
+    Judged on net motion, not on instantaneous speeds (a trotting body's velocity swings with every step; a robot
+    turning in vines jitters in yaw at well over 10 % of the command while it turns by a few per cent). The way the
+    commands asked for is their dead reckoning over the window: the commanded body velocities integrated along the
+    heading the body actually had, as a displacement and a yaw change; the body's own are the net change of its
+    odometry pose. A component whose commanded change is below ``LINEAR_MIN_M_S`` / ``ANGULAR_MIN_RAD_S`` times
+    the window places no condition (turning in place is judged on yaw alone, a command that turned one way and
+    then back asks for no net turn); with no component commanded nothing is judged. Entrapped when every
+    commanded component fell short; latched: once entrapped, always entrapped.
+
+    ``update(time_s, command, pose)`` once per tick: ``command`` (vx, vy, wz) is the one held since the previous
+    tick (what was sent), ``pose`` the odom (x, y, yaw) now. A tick without a finite pose is skipped.
     """
 
-    window_s: float = 2.0
-    fraction: float = 0.1
-    eps: float = 1e-3
-    _since: float | None = None
-    entrapped: bool = False
+    def __init__(self, window_s: float = 2.0, fraction: float = 0.1):
+        self.window_s, self.fraction = float(window_s), float(fraction)
+        self.entrapped = False
+        # (t, x, y, unwrapped yaw, commanded x, y and yaw so far: the dead reckoning)
+        self._history: deque = deque()
 
-    def update(self, time_s: float, command: tuple[float, float, float], measured: tuple[float, float, float]) -> bool:
-        cmd_lin = math.hypot(command[0], command[1])
-        cmd_ang = abs(command[2])
-        if cmd_lin < self.eps and cmd_ang < self.eps:
-            self._since = None
+    def update(self, time_s: float, command: tuple[float, float, float], pose: tuple[float, float, float]) -> bool:
+        t, (x, y, yaw) = float(time_s), (float(v) for v in pose)
+        if self.entrapped or not all(math.isfinite(v) for v in (t, x, y, yaw)):
             return self.entrapped
-        lin_stuck = cmd_lin < self.eps or math.hypot(measured[0], measured[1]) < self.fraction * cmd_lin
-        ang_stuck = cmd_ang < self.eps or abs(measured[2]) < self.fraction * cmd_ang
-        if lin_stuck and ang_stuck:
-            if self._since is None:
-                self._since = time_s
-            if time_s - self._since >= self.window_s - 1e-9:
-                self.entrapped = True
-        else:
-            self._since = None
+        h = self._history
+        if not h:
+            h.append((t, x, y, yaw, 0.0, 0.0, 0.0))
+            return False
+        t0, _, _, yaw0, cx, cy, cyaw = h[-1]
+        dt = t - t0
+        if dt <= 0:
+            return False
+        vx, vy, wz = (float(v) for v in command)
+        c, s = math.cos(yaw0), math.sin(yaw0)
+        h.append((t, x, y, yaw0 + math.remainder(yaw - yaw0, 2 * math.pi),
+                  cx + (c * vx - s * vy) * dt, cy + (s * vx + c * vy) * dt, cyaw + wz * dt))
+        while len(h) > 2 and t - h[1][0] >= self.window_s - 1e-9:
+            h.popleft()
+        start, now = h[0], h[-1]
+        window = now[0] - start[0]
+        if window < self.window_s - 1e-9:
+            return False
+        asked = (math.hypot(now[4] - start[4], now[5] - start[5]), abs(now[6] - start[6]))
+        got = (math.hypot(now[1] - start[1], now[2] - start[2]), abs(now[3] - start[3]))
+        floors = (LINEAR_MIN_M_S * window, ANGULAR_MIN_RAD_S * window)
+        commanded = [a >= f for a, f in zip(asked, floors)]
+        short = [g < self.fraction * a for g, a in zip(got, asked)]
+        self.entrapped = any(commanded) and all(s or not c for s, c in zip(short, commanded))
         return self.entrapped
 
 
