@@ -28,7 +28,7 @@ def add_arguments(parser):
     parser.add_argument("--ca", default=None, help="CA certificate for the robot's TLS (emulator: its CA)")
     parser.add_argument("--out", required=True, metavar="DIR", help="directory for the raw log")
     parser.add_argument("--rate-hz", type=float, default=10.0, help="ticks per second (default 10)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
+    parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds of recording, counted from the first tick")
     parser.add_argument("--config", default=None, help="configuration YAML (default configs/default.yaml)")
 
 
@@ -56,7 +56,7 @@ def main(args) -> int:
                                         "command": "unknown (operator drives with the tablet)"})
             print(f"recording to {path} (Ctrl-C to stop)", file=sys.stderr, flush=True)
             period = 1.0 / args.rate_hz
-            deadline = None if args.duration is None else time.monotonic() + args.duration
+            deadline = None          # --duration counts from the first tick: the first scan's maps may compile
             next_t = time.monotonic()
             maps_tick, maps_scan_time = None, None
             while not done.is_set() and (deadline is None or time.monotonic() < deadline):
@@ -71,6 +71,9 @@ def main(args) -> int:
                 tick = (tick_from_scan(state, None, None, config.perception) if maps_tick is None
                         else dataclasses.replace(maps_tick, state=state))
                 writer.append(tick)
+                if deadline is None and args.duration is not None:
+                    deadline = time.monotonic() + args.duration
+                    next_t = time.monotonic()
                 next_t += period
                 delay = next_t - time.monotonic()
                 if delay > 0:
