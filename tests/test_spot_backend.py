@@ -111,6 +111,7 @@ def test_drive_session_with_clock_offset_commands_correctly_and_closes_in_order(
         assert abs(state.time_s - time.time()) < 0.5          # robot timestamps converted to local time
         assert state.x > 0.3 and state.battery_current_a > 0   # HAL sign: positive when discharging
         assert scan is not None and scan.source == "vlp16-udp" and scan.has_intensity
+        assert scan.points.dtype == np.float32 and scan.points.shape[1] == 4     # the HAL's Scan, as the sim's
     durations = velocity_durations(server)
     assert durations and all(0.3 <= d <= 0.55 for d in durations), durations[:5]   # +40 s offset changed nothing
     order = ["stop", "sit", "safe power off", "lease returned", "estop endpoint 'spot-vapor-software-estop' deregistered"]

@@ -37,7 +37,7 @@ def main(args) -> int:
     from spot_vapor.driver.spot_backend import SpotBackend
     from spot_vapor.driver.types import BackendError
     from spot_vapor.learning.rawlog import RawLogWriter, tick_from_scan
-
+    from spot_vapor.perception.costmaps import scan_cost_maps
     from spot_vapor.validation import check_flags, positive, within
 
     check_flags(args, within(args, 0.5, 50, "rate_hz") + within(args, 1, 65535, "port") + positive(args, "duration"))
@@ -56,6 +56,7 @@ def main(args) -> int:
                                         "command": "unknown (operator drives with the tablet)"})
             print(f"recording to {path} (Ctrl-C to stop)", file=sys.stderr, flush=True)
             period = 1.0 / args.rate_hz
+            scan_cost_maps(None, config.perception)     # import and compile the cost maps now, not in a tick
             deadline = None          # --duration counts from the first tick: the first scan's maps may compile
             next_t = time.monotonic()
             maps_tick, maps_scan_time = None, None

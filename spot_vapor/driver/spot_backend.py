@@ -379,10 +379,12 @@ class SpotBackend(BackendBase):
         return scan
 
     def _to_body(self, points: np.ndarray) -> np.ndarray:
+        """(N, 4) sensor-frame points -> body frame, float32 as Scan promises (the transform in float64). Another
+        dtype would also make perception's kernels compile a second signature at the first scan, for seconds."""
         out = np.asarray(points, dtype=np.float64).copy()
         m = self._body_t_sensor
         out[:, :3] = out[:, :3] @ m[:3, :3].T + m[:3, 3]
-        return out
+        return out.astype(np.float32)
 
     def _service_scan(self) -> Scan:
         from spot_vapor.driver.spot_state import cloud_to_body_points
