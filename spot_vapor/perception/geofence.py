@@ -22,6 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from spot_vapor.geometry import points_in_polygon, polygon_area
+from spot_vapor.perception.costmaps import cell_centers
+
 GEOFENCE_FORMAT = "spot-vapor-geofence/1"
 FRAMES = ("start", "world", "odom")
 
@@ -52,8 +55,7 @@ class Geofence:
 
     @property
     def area_m2(self) -> float:
-        x, y = self.polygon[:, 0], self.polygon[:, 1]
-        return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+        return polygon_area(self.polygon)
 
     def transformed(self, pose, frame: str) -> "Geofence":
         """This fence carried by the rigid transform ``pose`` (x, y, yaw): a point p becomes pose ∘ p."""
@@ -62,24 +64,14 @@ class Geofence:
         return Geofence(np.stack([pose[0] + c * p[:, 0] - s * p[:, 1], pose[1] + s * p[:, 0] + c * p[:, 1]], 1), frame)
 
     def inside(self, x, y) -> np.ndarray:
-        """Bool array of the points' shape: inside the polygon (even-odd rule; a point on an edge counts either
-        way, which a 0.25 m grid never depends on)."""
-        x = np.asarray(x, dtype=np.float64)
-        y = np.asarray(y, dtype=np.float64)
-        inside = np.zeros(np.broadcast(x, y).shape, dtype=bool)
-        p = self.polygon
-        for (x1, y1), (x2, y2) in zip(p, np.roll(p, -1, axis=0)):
-            crosses = (y1 > y) != (y2 > y)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                x_at = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
-            inside ^= crosses & (x < x_at)
-        return inside
+        """Bool array of the points' shape: inside the polygon (geometry.points_in_polygon: even-odd rule; a point
+        on an edge counts either way, which a 0.25 m grid never depends on)."""
+        return points_in_polygon(x, y, self.polygon)
 
     def outside_in_body(self, x: float, y: float, yaw: float, n: int, beta: float) -> np.ndarray:
         """(n, n) bool robot-centric grid (perception/costmaps.py layout: rows along body x) of the cells whose
         centre lies outside the fence, for a robot at pose (x, y, yaw) in the fence's frame."""
-        offsets = (np.arange(n, dtype=np.float64) - n / 2 + 0.5) * beta     # costmaps.cell_centers
-        bx, by = np.meshgrid(offsets, offsets, indexing="ij")
+        bx, by = np.meshgrid(*cell_centers(n, beta), indexing="ij")
         c, s = math.cos(yaw), math.sin(yaw)
         return ~self.inside(x + c * bx - s * by, y + s * bx + c * by)
 

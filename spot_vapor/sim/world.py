@@ -16,6 +16,7 @@ from typing import Any, Literal, Mapping
 import numpy as np
 
 from spot_vapor.config import PACKAGE_CONFIG_DIR, REPO_CONFIG_DIR, ConfigError, read_yaml
+from spot_vapor.geometry import points_in_polygon, polygon_area
 
 WORLD_FORMAT = "spot-vapor-world/1"
 FORMAT_PREFIX = "spot-vapor-world/"
@@ -143,7 +144,7 @@ class Patch:
         """Area of the region, m^2."""
         if self.circle is not None:
             return math.pi * self.circle[2] ** 2
-        return abs(_shoelace(self.polygon))
+        return polygon_area(self.polygon)
 
     @property
     def radius_range(self) -> tuple[float, float]:
@@ -156,7 +157,7 @@ class Patch:
         if self.circle is not None:
             cx, cy, r = self.circle
             return (xy[:, 0] - cx) ** 2 + (xy[:, 1] - cy) ** 2 <= r * r
-        return _points_in_polygon(xy, np.asarray(self.polygon, dtype=float))
+        return points_in_polygon(xy[:, 0], xy[:, 1], self.polygon)
 
     def bbox(self) -> tuple[float, float, float, float]:
         """xmin, ymin, xmax, ymax of the region."""
@@ -185,29 +186,6 @@ class World:
     def start_goal_distance(self) -> float:
         """Straight-line distance (m) from start to goal."""
         return math.hypot(self.goal.x - self.start.x, self.goal.y - self.start.y)
-
-
-# ----------------------------------------------------------------------------------------------- geometry helpers
-
-
-def _shoelace(polygon) -> float:
-    pts = np.asarray(polygon, dtype=float)
-    x, y = pts[:, 0], pts[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-
-
-def _points_in_polygon(xy: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """Even-odd rule, vectorised over points: (N, 2) points, (M, 2) vertices -> (N,) bool."""
-    inside = np.zeros(len(xy), dtype=bool)
-    px, py = xy[:, 0], xy[:, 1]
-    x0, y0 = poly[-1]
-    for x1, y1 in poly:
-        crosses = (y1 > py) != (y0 > py)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x_at = x1 + (py - y1) * (x0 - x1) / (y0 - y1)
-        inside ^= crosses & (px < x_at)
-        x0, y0 = x1, y1
-    return inside
 
 
 # ------------------------------------------------------------------------------------------------------- parsing
@@ -344,7 +322,7 @@ def _parse_patch(r: _Reader, data: Any, key: str) -> Patch:
                 r.fail(f"{pkey}[{i}]", f"expected a point [x, y], got {_describe(pt)}")
             points.append((r.number(pt[0], f"{pkey}[{i}][0]"), r.number(pt[1], f"{pkey}[{i}][1]")))
         polygon = tuple(points)
-        if abs(_shoelace(polygon)) < 1e-9:
+        if polygon_area(polygon) < 1e-9:
             r.fail(pkey, "expected a polygon enclosing a non-zero area, got collinear points")
     else:
         ckey = f"{key}.circle"

@@ -14,6 +14,7 @@ import math
 import numpy as np
 import yaml
 
+from spot_vapor.geometry import polygon_area
 from spot_vapor.sim.world import (
     DEFAULT_REFLECTIVITY,
     SOLID_TYPES,
@@ -68,12 +69,6 @@ def _patch_region(rng: np.random.Generator, centre: tuple[float, float], size: f
     return tuple((_r(cx + r * math.cos(a)), _r(cy + r * math.sin(a))) for a, r in zip(angles, radii)), None
 
 
-def _polygon_area(polygon) -> float:
-    pts = np.asarray(polygon, dtype=float)
-    x, y = pts[:, 0], pts[:, 1]
-    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-
-
 def generate_world(seed: int) -> World:
     """A procedural training world; the same seed gives the same World (and ``world_to_yaml`` the same bytes)."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -105,7 +100,7 @@ def generate_world(seed: int) -> World:
     for _ in range(int(rng.integers(3, 9))):
         kind = kinds[int(rng.choice(len(kinds), p=probs / probs.sum()))]
         polygon, circle = _patch_region(rng, route_point(3.0), rng.uniform(1.5, 5.0))
-        area = math.pi * circle[2] ** 2 if circle else _polygon_area(polygon)
+        area = math.pi * circle[2] ** 2 if circle else polygon_area(polygon)
         if area < 0.5:
             continue
         lo, hi = _PATCH_KINDS[kind][1]
