@@ -24,6 +24,8 @@ best value tried minus the value of its top-1 (>= 0; 0 = it picked the best).
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
+import multiprocessing.connection as mpc
 import os
 import sys
 import time
@@ -91,8 +93,8 @@ class Branching:
     decision: dict | None = None
     child_index: int | None = None
     child_conn: object = None
-    forced: bool = False
     rollouts: dict = field(default_factory=dict)
+    children: list = field(default_factory=list)
 
     def score(self, obs, candidates):
         candidates = np.asarray(candidates)
@@ -119,8 +121,6 @@ class Branching:
                 if conn is None:                             # in the copy: drive this candidate
                     return _one_hot(len(candidates), index)
                 running[conn] = index
-            import multiprocessing.connection as mpc
-
             for conn in mpc.wait(list(running)):
                 index = running.pop(conn)
                 try:
@@ -138,8 +138,6 @@ class Branching:
         return sorted(int(i) for i in self.rng.choice(k, self.max_candidates, replace=False))
 
     def _fork(self, index: int):
-        import multiprocessing as mp
-
         parent_conn, child_conn = mp.Pipe(duplex=False)
         pid = os.fork()
         if pid == 0:
@@ -147,11 +145,11 @@ class Branching:
             self.child_index, self.child_conn = index, child_conn
             return None
         child_conn.close()
-        self._children = getattr(self, "_children", []) + [pid]
+        self.children.append(pid)
         return parent_conn
 
     def reap(self) -> None:
-        for pid in getattr(self, "_children", []):
+        for pid in self.children:
             try:
                 os.waitpid(pid, 0)
             except ChildProcessError:
