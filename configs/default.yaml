@@ -168,7 +168,8 @@ learning:
     lambda2: 40.0                # ... and lambda2 once within d_th (above the value of hovering near the goal)
     d_th_m: 1.0
     veg_radii_m: [0.5, 1.5, 2.5]
-    eta: [0.04, 0.025, 0.0125]   # eta1 > eta2 > eta3, on C_i in [0, 100]
+    eta: [0.01, 0.00625, 0.003125]  # eta1 > eta2 > eta3, on C_i in [0, 100]; priced so crossing dense vines
+                                 # to a goal pays and a bush detour still wins (docs/data.md)
     epsilon: 0.01                # r_energy = -epsilon I_b (A)
-    progress_weight: 3.0         # not in the paper: + kappa (d_g(t) - d_g(t+1)), potential-based shaping (0 = the paper)
+    progress_weight: 10.0        # not in the paper: + kappa (d_g(t) - d_g(t+1)), potential-based shaping (0 = the paper)
     collision_penalty: 150.0     # not in the paper: subtracted on a collision terminal (0 = the paper)

@@ -106,3 +106,47 @@ def test_config_rejects_the_wrong_eta_ordering():
 
     with pytest.raises(ConfigError, match="eta"):
         from_dict(RewardConfig, {"eta": [0.01, 0.02, 0.03]}, "cfg.yaml", "learning.rewards")
+
+
+def _straight_line_return(rc, gamma, k, speed_at, goal_x, band, intensity, rate_hz=10, max_ticks=1500):
+    """Discounted return (learning.gamma per k-tick transition, as `spot-vapor dataset` sums and discounts) of
+    driving a straight line from x = 0 towards a goal at goal_x, at speed_at(x) m/s, past a band of vegetation
+    between world x band[0] and band[1] whose intensity-map cells read ``intensity``. Ends on reaching d_th."""
+    masks = neighbourhood_masks(N, BETA, rc.veg_radii_m)
+    centres = (np.arange(N) - N / 2 + 0.5) * BETA
+    x, total, discount, pending = 0.0, 0.0, 1.0, []
+    for _ in range(max_ticks):
+        speed = speed_at(x)
+        x_next = x + speed / rate_hz
+        world_x = centres[:, None] + x_next + 0.0 * centres[None, :]      # cell centres, robot facing +x
+        maps = np.where((world_x >= band[0]) & (world_x < band[1]), intensity, 0.0)[None]
+        r, _ = total_reward(np.array([goal_x - x_next]), np.array([goal_x]), maps,
+                            np.array([7.0 if speed > 0 else 4.3]), np.array([False]), masks, rc,
+                            d_prev=np.array([goal_x - x]))
+        pending.append(float(r[0]))
+        x = x_next
+        reached = goal_x - x <= rc.d_th_m
+        if len(pending) == k or reached:
+            total, discount, pending = total + discount * sum(pending), discount * gamma, []
+            if reached:
+                break
+    return total
+
+
+def test_default_rewards_pay_for_crossing_dense_vines_to_the_goal_rather_than_waiting_at_their_edge():
+    """What stops a trained critic from freezing in front of vegetation: with the shipped weights, crossing a 3 m
+    band of vines as dense as the densest 1 % of the sim dataset (C_i 18 all round: r_veg -7 per transition) at
+    0.3 m/s, to a goal 10 m beyond it, is worth more than standing 1 m before the band for ever. Pushing 2 m through
+    a bush (C_i 30, 0.1 m/s) still loses to a 3 m detour over open ground, so vegetation keeps its price."""
+    from spot_vapor.config import load_config
+
+    config = load_config()
+    rc, gamma, k = config.learning.rewards, config.learning.gamma, config.learning.dataset.ticks_per_transition
+    vines = (1.0, 4.0)
+    cross = _straight_line_return(rc, gamma, k, lambda x: 0.3 if vines[0] <= x < vines[1] else 0.5, 14.0, vines, 18.0)
+    wait = _straight_line_return(rc, gamma, k, lambda x: 0.0, 14.0, vines, 18.0)
+    assert cross > wait + 10.0
+    bush = (1.0, 3.0)
+    through = _straight_line_return(rc, gamma, k, lambda x: 0.1 if bush[0] <= x < bush[1] else 0.5, 12.0, bush, 30.0)
+    around = _straight_line_return(rc, gamma, k, lambda x: 0.5, 15.0, (100.0, 101.0), 0.0)
+    assert around > through + 10.0

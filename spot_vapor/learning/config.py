@@ -301,8 +301,14 @@ class RewardConfig:
     Scale, measured on the 125-minute, 50-world sim dataset (docs/learning.md): the first weights (lambda1 0.1,
     lambda2 10, eta 0.15/0.10/0.05, epsilon 0.05) gave -1.2 per tick on average, so living on cost about as much as a
     crash (-100) and hovering near a goal (lambda1 d_tot / d_g per tick, forever) paid more than reaching it
-    (lambda2 once). These weights give about -0.35 per tick of vegetation and energy cost, a crash clearly the
-    dearest outcome, lambda2 above the value of hovering, and goal progress worth kappa per metre.
+    (lambda2 once). These weights keep a crash clearly the dearest outcome, lambda2 above the value of hovering, and
+    goal progress worth kappa per metre.
+
+    Vegetation against progress: with eta 0.04/0.025/0.0125 and kappa 3, the densest vegetation of the sim data
+    cost 17x the progress made through it, so standing for ever at the edge of a dense vine band was worth more
+    than crossing it to a goal 10 m beyond (-23 against -71: tests/test_rewards.py), and the critics trained on it
+    froze there. eta / 4 and kappa 10 make crossing pay (+34 against -10) while pushing 2 m through a bush still
+    loses to a 3 m detour (docs/data.md, docs/results/vapor-crossing-reward).
     """
 
     beta1: float = 1.0
@@ -313,9 +319,9 @@ class RewardConfig:
     d_th_m: float = 1.0
     veg_radii_m: tuple[float, float, float] = (0.5, 1.5, 2.5)
     # C_i in [0, 100]; the body hides most of A_1 from the LiDAR.
-    eta: tuple[float, float, float] = (0.04, 0.025, 0.0125)
+    eta: tuple[float, float, float] = (0.01, 0.00625, 0.003125)
     epsilon: float = 0.01
-    progress_weight: float = 3.0
+    progress_weight: float = 10.0
     collision_penalty: float = 150.0
 
     def validate(self):

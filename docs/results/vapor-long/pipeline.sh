@@ -2,7 +2,7 @@
 # The long-trained critic: collect (operator, near misses, wanderer), build the dataset, train CQL-SAC with
 # checkpoints. Every step is resumable: rerun this script after any stop and it goes on where it was.
 #   bash docs/results/vapor-long/pipeline.sh            # from the repository root, in the project's environment
-# RUNS (default runs/) holds the raw logs, the dataset and the training run; UPDATES the training length.
+# RUNS (default runs/) holds the raw logs, the dataset and the training runs; UPDATES the training length.
 set -euo pipefail
 RUNS=${RUNS:-runs}
 UPDATES=${UPDATES:-50000}
@@ -37,7 +37,11 @@ if [ ! -f "$RUNS/dataset-long.npz" ]; then
     spot-vapor dataset --logs "$RUNS/collect-long" --out "$RUNS/dataset-long.npz" --seed 0
 fi
 
-resume=()
-if [ -f "$RUNS/vapor-long/checkpoint.pt" ]; then resume=(--resume); fi
-spot-vapor train --dataset "$RUNS/dataset-long.npz" --algo cql-sac --out "$RUNS/vapor-long" \
-    --updates "$UPDATES" --seed 0 --threads "$THREADS" --no-progress "${resume[@]}"
+# The three Table I critics, the same data and budget: the full model and the paper's two ablations.
+for ablation in none no-proprio no-attention; do
+    out="$RUNS/vapor-long-$ablation"
+    resume=()
+    if [ -f "$out/checkpoint.pt" ]; then resume=(--resume); fi
+    spot-vapor train --dataset "$RUNS/dataset-long.npz" --algo cql-sac --ablation "$ablation" --out "$out" \
+        --updates "$UPDATES" --seed 0 --threads "$THREADS" --no-progress "${resume[@]}"
+done
