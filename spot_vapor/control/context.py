@@ -103,3 +103,9 @@ class ContextSwitch:
             self._since = t
         d.holonomic = self.holonomic
         return d
+
+
+def plans_holonomic(planning_mode: str, decision: ContextDecision) -> bool:
+    """The plane to plan in: a scorer's fixed one (``planning_mode`` "holonomic" or "nonholonomic", scorers/base.py)
+    or, for "context" and anything else, the switch's ``decision``."""
+    return {"holonomic": True, "nonholonomic": False}.get(planning_mode, decision.holonomic)

@@ -22,9 +22,10 @@ Decisions are held: the chosen command is sent again for ``control.decision_peri
 dataset transition) unless the context switch changes the plane or (planner methods) the command stops being
 admissible; perception, the end checks and the safety checks still run every tick.
 
-End of a trial, checked every tick in this order: ``collision`` (state.solid_contact is not None; the real robot
-always reports None), ``out_of_bounds`` (world bounds, when a world is given), ``reached`` (within goal tolerance),
-``entrapped`` (outcome.EntrapmentDetector, the definition `spot-vapor drive` uses), ``timeout``. Aborted runs:
+End of a trial, checked every tick in this order (outcome.EndChecks): ``collision`` (state.solid_contact is not
+None; the real robot always reports None), ``out_of_bounds`` (world bounds, when a world is given), ``reached``
+(within goal tolerance), ``entrapped`` (outcome.EntrapmentDetector, the definition `spot-vapor drive` uses),
+``timeout``. Aborted runs:
 ``stopped`` (SIGINT/SIGTERM or ``stop_request``), ``error`` (BackendError). Every exit path calls
 ``backend.stop()``; the caller's context manager closes the backend.
 
@@ -44,8 +45,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from spot_vapor.config import to_dict
-from spot_vapor.control.context import ContextSwitch
-from spot_vapor.control.outcome import EntrapmentDetector, path_length
+from spot_vapor.control.context import ContextSwitch, plans_holonomic
+from spot_vapor.control.outcome import EndChecks, EntrapmentDetector, path_length
 from spot_vapor.control.recovery import Recovery
 from spot_vapor.control.route import RoutePlanner
 from spot_vapor.control.safety import Safety, StopSignals, observation_is_finite
@@ -207,7 +208,8 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
     route = RoutePlanner(ctl.route)
     recovery = Recovery(ctl.recovery, 1.0 / ctl.rate_hz, config.perception.robot_box)
     safety = Safety(ctl)
-    entrapment = EntrapmentDetector(window_s=ctl.entrapment_window_s)
+    end_checks = EndChecks(tolerance, limit_s, world.bounds if world is not None else None,
+                           EntrapmentDetector(window_s=ctl.entrapment_window_s))
     policy = is_policy(scorer)
     planning_mode = getattr(scorer, "planning_mode", "context")
     follows_route = setting == "system"
@@ -290,18 +292,9 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                     goal_distance = math.hypot(goal_xy[0] - pose[0], goal_xy[1] - pose[1])
 
                 # End checks (order documented in the module docstring).
-                if state.solid_contact is not None:
-                    outcome, message = "collision", f"touched a {state.solid_contact}"
-                elif world is not None and state.is_finite() and not world.bounds.contains(pose[0], pose[1]):
-                    outcome, message = "out_of_bounds", f"left the world bounds at ({pose[0]:.2f}, {pose[1]:.2f})"
-                elif goal_distance <= tolerance:
-                    outcome, message = "reached", f"within {goal_distance:.2f} m of the goal"
-                elif entrapment.update(state.time_s, tuple(command), (state.x, state.y, state.yaw)):
-                    outcome, message = "entrapped", (f"moved under {entrapment.fraction:.0%} of the commanded "
-                                                     f"motion over {entrapment.window_s:g} s")
-                elif elapsed >= limit_s:
-                    outcome, message = "timeout", f"goal not reached within {limit_s:g} s"
-                if outcome is not None:
+                ended = end_checks.check(state, pose, goal_distance, command, elapsed)
+                if ended is not None:
+                    outcome, message = ended
                     break
 
                 problem = safety.input_problem(state, scan, now)
@@ -322,8 +315,7 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
                     if problem is None:
                         t0 = time.perf_counter()
                         decision = context.update(obs)
-                        holonomic = {"context": decision.holonomic, "holonomic": True,
-                                     "nonholonomic": False}.get(planning_mode, decision.holonomic)
+                        holonomic = plans_holonomic(planning_mode, decision)
                         if hold is not None and hold.still_valid(elapsed, holonomic, obs, planner, policy):
                             chosen, mode = hold.command.copy(), hold.mode   # mid-step: keep the decision
                         elif policy:

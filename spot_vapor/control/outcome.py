@@ -1,4 +1,5 @@
-"""Trial bookkeeping shared by `spot-vapor drive`, the control loop and the evaluation: entrapment and path metrics."""
+"""Trial bookkeeping shared by `spot-vapor drive`, the control loop, the Gymnasium environment and the evaluation:
+how a trial ends (EndChecks), entrapment and path metrics."""
 
 from __future__ import annotations
 
@@ -64,6 +65,36 @@ class EntrapmentDetector:
         short = [g < self.fraction * a for g, a in zip(got, asked)]
         self.entrapped = any(commanded) and all(s or not c for s, c in zip(short, commanded))
         return self.entrapped
+
+
+class EndChecks:
+    """What ends a trial, checked once per tick in this order: ``collision`` (the state reports contact with a solid;
+    the real robot never does), ``out_of_bounds`` (``bounds`` given and the pose outside them), ``reached`` (within
+    ``tolerance_m`` of the goal), ``entrapped`` (``entrapment``, an EntrapmentDetector; only updated while nothing
+    before it fired), ``timeout`` (``limit_s`` of trial time gone). The control loop and the Gymnasium environment
+    (spot_vapor/gym/env.py) both judge with it, so a trial and an episode end alike."""
+
+    def __init__(self, tolerance_m: float, limit_s: float, bounds=None, entrapment: EntrapmentDetector | None = None):
+        self.tolerance_m, self.limit_s, self.bounds = float(tolerance_m), float(limit_s), bounds
+        self.entrapment = entrapment if entrapment is not None else EntrapmentDetector()
+
+    def check(self, state, pose, goal_distance_m: float, command, elapsed_s: float) -> tuple[str, str] | None:
+        """(outcome, message) when this tick ends the trial, else None. ``state``: the tick's RobotState;
+        ``pose`` (x, y, yaw) in the frame of ``bounds``; ``goal_distance_m`` to the goal (NaN: unknown);
+        ``command`` (vx, vy, wz) held since the previous tick; ``elapsed_s`` since the trial started."""
+        if state.solid_contact is not None:
+            return "collision", f"touched a {state.solid_contact}"
+        if self.bounds is not None and state.is_finite() and not self.bounds.contains(pose[0], pose[1]):
+            return "out_of_bounds", f"left the world bounds at ({pose[0]:.2f}, {pose[1]:.2f})"
+        if goal_distance_m <= self.tolerance_m:
+            return "reached", f"within {goal_distance_m:.2f} m of the goal"
+        entrapment = self.entrapment
+        if entrapment.update(state.time_s, tuple(command), (state.x, state.y, state.yaw)):
+            return "entrapped", (f"moved under {entrapment.fraction:.0%} of the commanded motion over "
+                                 f"{entrapment.window_s:g} s")
+        if elapsed_s >= self.limit_s:
+            return "timeout", f"goal not reached within {self.limit_s:g} s"
+        return None
 
 
 def path_length(xy: np.ndarray) -> float:

@@ -54,9 +54,14 @@ def vary_world(world: World, eval_seed: int, trial: int) -> World:
     """
     if trial == 0:
         return world
-    rng = np.random.default_rng(variation_seed(eval_seed, world.name, trial))
+    return jitter_world(world, np.random.default_rng(variation_seed(eval_seed, world.name, trial)),
+                        f"trial {trial}")
+
+
+def jitter_world(world: World, rng: np.random.Generator, what: str = "this variation") -> World:
+    """``world`` with its vegetation re-seeded and its start pose jittered (START_JITTER_M, START_JITTER_YAW), all
+    drawn from ``rng``: an evaluation trial's variation (vary_world) and a Gymnasium episode's (gym/env.py)."""
     veg_seed = int(rng.integers(0, 2**31 - 1))
-    last_error = None
     for _ in range(20):
         dx, dy = rng.uniform(-START_JITTER_M, START_JITTER_M, size=2)
         dyaw = rng.uniform(-START_JITTER_YAW, START_JITTER_YAW)
@@ -65,7 +70,7 @@ def vary_world(world: World, eval_seed: int, trial: int) -> World:
         if _start_is_clear(world, start):
             # Solid patch members are placed clear of the start by expand_world, so re-seeding keeps them off it.
             return dataclasses.replace(world, start=start, seed=veg_seed)
-    raise WorldError(world.source, "start", f"no start within the jitter of trial {trial} is clear of solids")
+    raise WorldError(world.source, "start", f"no start within the jitter of {what} is clear of solids")
 
 
 def _start_is_clear(world: World, start) -> bool:
