@@ -50,6 +50,15 @@ class Observation:
         return float(np.hypot(self.goal_body[0], self.goal_body[1]))
 
 
+def network_inputs(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+    """The state s as the networks read it: maps (3, n, n) float32 in [0, 100] and S_p (2,) float32, each a new
+    array. A non-finite reading becomes 0 (a non-finite map cell +inf becomes 100): training data never holds one,
+    and it must not turn every score into NaN. The critic's scorers and the Gymnasium observation use it."""
+    maps = np.nan_to_num(np.asarray(obs.maps, dtype=np.float32), nan=0.0, posinf=100.0, neginf=0.0)
+    prop = np.nan_to_num(np.asarray(obs.stability, dtype=np.float32).reshape(2), nan=0.0, posinf=0.0, neginf=0.0)
+    return maps, prop
+
+
 class Perception:
     """Turns (RobotState, Scan) into Observations for one run towards one goal.
 

@@ -18,6 +18,7 @@ import torch
 
 from spot_vapor.config import ConfigError
 from spot_vapor.learning.model_file import LoadedModel, load_model_file
+from spot_vapor.perception.observation import network_inputs
 
 SHIPPED_MODELS = Path(__file__).resolve().parents[2] / "data" / "models"
 ABLATION_OF = {"vapor": "none", "vapor-no-proprio": "no-proprio", "vapor-no-attention": "no-attention"}
@@ -45,10 +46,8 @@ def check_perception(model: LoadedModel, config) -> None:
 
 
 def observation_tensors(obs, device) -> tuple[torch.Tensor, torch.Tensor]:
-    """(1, 3, n, n) maps and (1, 2) S_p from a perception Observation. A non-finite reading becomes 0 (training
-    data never holds one) rather than turning every score into NaN."""
-    maps = np.nan_to_num(np.asarray(obs.maps, dtype=np.float32), nan=0.0, posinf=100.0, neginf=0.0)
-    prop = np.nan_to_num(np.asarray(obs.stability, dtype=np.float32).reshape(2), nan=0.0, posinf=0.0, neginf=0.0)
+    """(1, 3, n, n) maps and (1, 2) S_p from a perception Observation (perception.observation.network_inputs)."""
+    maps, prop = network_inputs(obs)
     return torch.as_tensor(maps, device=device)[None], torch.as_tensor(prop, device=device)[None]
 
 
