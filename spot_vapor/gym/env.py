@@ -34,7 +34,8 @@ current of the last tick, A), contacts (stems of grass, bush and vine touching t
 ""), goal_distance_m, reward_terms (4,) the unweighted r_goal, r_veg, r_energy, r_progress summed over the step.
 
 ``reset(seed=...)`` draws the episode's start jitter and vegetation seed from the env's generator
-(evaluation/trials.jitter_world, the evaluation's variation), so the same seed gives the same episode.
+(evaluation/trials.jitter_world, the evaluation's variation), so the same seed gives the same episode;
+``reset(options={"vary": False})`` runs the world as written (the evaluation's trial 0).
 ``render()`` with render_mode "rgb_array": a top-down picture of the world, the path and the body (gym/render.py).
 ``last_observation``: the perception Observation of the last tick, what the loop's scorers read (gym/agent.py).
 """
@@ -116,7 +117,8 @@ class SpotVaporEnv(gymnasium.Env):
 
         super().reset(seed=seed)
         self._close_backend()
-        world = self.episode_world = jitter_world(self.world, self.np_random, "this episode")
+        vary = (options or {}).get("vary", True)
+        world = self.episode_world = jitter_world(self.world, self.np_random, "this episode") if vary else self.world
         self.backend = SimBackend(world, self.config.sim, seed=world.seed)
         self.backend.connect()
         self.backend.stand()
