@@ -12,6 +12,10 @@ Keys:
     physics_step_ms         stepSimulation alone, mean
     controller_ms_per_step  drive, gait, vegetation activation, readings, power: mean per physics step
     active_stalks_mean      dynamic vegetation stalks alive, averaged over the ticks
+    env_steps_per_s         SpotVapor-v0 steps (0.5 s each: the simulator, perception with the terrain memory, the
+                            route, the end checks and the reward, spot_vapor/gym/env.py) per wall second, the same
+                            steering law choosing each step's action, median over repeats
+    env_real_time_factor    the same as simulated seconds per wall second (target 5x)
 """
 
 from __future__ import annotations
@@ -23,6 +27,35 @@ import time
 import numpy as np
 
 WORLD = "scenario2"
+
+
+def steer_to_goal(state, goal) -> tuple[float, float, float]:
+    """A proportional heading law: (vx, vy, wz) towards ``goal`` (world frame) from ``state``'s pose."""
+    bearing = math.atan2(goal.y - state.y, goal.x - state.x)
+    error = math.remainder(bearing - state.yaw, 2 * math.pi)
+    return 0.8 * max(0.0, math.cos(error)), 0.0, float(np.clip(1.5 * error, -0.8, 0.8))
+
+
+def _env_steps(sim_seconds: float, seed: int = 0) -> dict:
+    """SpotVapor-v0 on WORLD, stepped with steer_to_goal for ``sim_seconds`` of simulated time (resets excluded)."""
+    from spot_vapor.gym.env import SpotVaporEnv
+
+    env = SpotVaporEnv(world=WORLD)
+    try:
+        env.reset(seed=seed)
+        steps, wall, sim, finished = 0, 0.0, 0.0, 0.0
+        while sim < sim_seconds - 1e-9:
+            wall0 = time.perf_counter()
+            _, _, terminated, truncated, info = env.step(steer_to_goal(env.state, env.world.goal))
+            wall += time.perf_counter() - wall0
+            steps += 1
+            sim = finished + info["time_s"]
+            if terminated or truncated:
+                finished = sim
+                env.reset()
+    finally:
+        env.close()
+    return {"env_steps_per_s": steps / wall, "env_real_time_factor": sim / wall}
 
 
 def _closed_loop(sim_seconds: float, seed: int = 0) -> dict:
@@ -44,9 +77,7 @@ def _closed_loop(sim_seconds: float, seed: int = 0) -> dict:
         while backend.now() - sim0 < sim_seconds - 1e-9:
             state = backend.read_state()
             backend.read_scan()
-            bearing = math.atan2(world.goal.y - state.y, world.goal.x - state.x)
-            error = math.remainder(bearing - state.yaw, 2 * math.pi)
-            backend.send_velocity(0.8 * max(0.0, math.cos(error)), 0.0, float(np.clip(1.5 * error, -0.8, 0.8)), 0.5)
+            backend.send_velocity(*steer_to_goal(state, world.goal), 0.5)
             backend.sleep(0.1)
             active.append(backend.vegetation.active_stalk_count())
         wall = time.perf_counter() - wall0
@@ -79,7 +110,7 @@ def run(quick: bool = False) -> dict:
         pass
     repeats = 1 if quick else 3
     seconds = 5.0 if quick else 20.0
-    runs = [_closed_loop(seconds, seed=k) for k in range(repeats)]
+    runs = [{**_closed_loop(seconds, seed=k), **_env_steps(seconds, seed=k)} for k in range(repeats)]
     result = {key: float(np.median([r[key] for r in runs])) for key in runs[0]}
     result.update({"world": WORLD, "repeats": repeats, "sim_seconds_per_repeat": seconds,
                    "real_time_factor_all": [r["real_time_factor"] for r in runs]})
