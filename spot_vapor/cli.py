@@ -17,6 +17,7 @@ COMMANDS = {
     "record": ("spot_vapor.commands.record", "record raw logs from a real Spot while an operator drives it"),
     "dataset": ("spot_vapor.commands.dataset", "build a goal-conditioned offline-RL dataset from raw logs"),
     "train": ("spot_vapor.commands.train", "train CQL-SAC, IQL or BC on a dataset"),
+    "export": ("spot_vapor.commands.export", "export the critic as the tick uses it (ONNX)"),
     "eval": ("spot_vapor.commands.eval", "reproduce the paper's Tables I and II in simulation"),
     "exam": ("spot_vapor.commands.exam", "the critic's offline exam: top-1 regret against simulated rollouts"),
     "emulate": ("spot_vapor.commands.emulate", "serve the Spot API on 127.0.0.1, backed by the simulator"),

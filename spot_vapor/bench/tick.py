@@ -7,7 +7,9 @@ vegetation walls 1-8 m away, misses), so the DWA scorer has obstacles to measure
 
 Keys: ``tick_<scorer>_ms`` (median) and ``tick_<scorer>_p90_ms`` per entry of SCORERS, plus the breakdown
 ``<scorer>_perception_ms`` / ``_plan_ms`` / ``_score_ms`` and ``<scorer>_candidates``. To benchmark another
-scorer, add an entry to SCORERS (name -> factory(config) -> Scorer); e.g. the critic adds "vapor".
+scorer, add an entry to SCORERS (name -> factory(config) -> Scorer); e.g. the critic adds "vapor", and
+"vapor_onnx" is the same critic exported to ONNX and run by onnxruntime (``tick_vapor_onnx_ms``; None with
+``vapor_onnx_skipped`` giving the reason where the [onnx] extra is not installed).
 
 The learned scorers are measured over a dense window (DENSE_WINDOW: 15 samples per axis, 225 candidates in either
 mode; the issue asks for 200+) and the critic also over the default window (``tick_vapor_default_ms``, 81 or 99
@@ -18,11 +20,12 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from spot_vapor.bench.perception import _state, synthetic_scan
-from spot_vapor.config import load_config
+from spot_vapor.config import ConfigError, load_config
 from spot_vapor.control.context import ContextSwitch
 from spot_vapor.control.safety import Safety
 from spot_vapor.control.scorers import make_scorer
@@ -39,14 +42,28 @@ def _vapor_bench_scorer(config, reencode: bool):
     return bench_scorer(config, reencode=reencode)
 
 
+def _vapor_onnx_bench_scorer(config):
+    """The same critic exported to ONNX (learning/onnx_export.py) and run by onnxruntime on one thread; None, with
+    the reason in the result, when onnx or onnxruntime is not installed."""
+    import tempfile
+
+    from spot_vapor.control.scorers.vapor_onnx import OnnxCritic, OnnxVaporScorer
+    from spot_vapor.learning.onnx_export import export_critic
+
+    with tempfile.TemporaryDirectory(prefix="spot-vapor-bench-") as folder:
+        path = export_critic(_vapor_bench_scorer(config, reencode=False).model, Path(folder) / "critic.onnx")
+        return OnnxVaporScorer(OnnxCritic(path))        # the session holds the graph: the file may go
+
+
 SCORERS = {
     "dwa": lambda config: make_scorer("dwa", config),
     "vapor": lambda config: _vapor_bench_scorer(config, reencode=False),
+    "vapor_onnx": _vapor_onnx_bench_scorer,
     "vapor_default": lambda config: _vapor_bench_scorer(config, reencode=False),
     "vapor_reencode": lambda config: _vapor_bench_scorer(config, reencode=True),
 }
 # Scorers measured with the dense window below (the others with the configured one).
-DENSE = ("vapor", "vapor_reencode")
+DENSE = ("vapor", "vapor_onnx", "vapor_reencode")
 DENSE_WINDOW = {"control.window.samples_vx": 15, "control.window.samples_vy": 15, "control.window.samples_wz": 15}
 
 
@@ -94,7 +111,13 @@ def run(quick: bool = False) -> dict:
     result: dict = {"repeats": repeats, "scan_points": int(synthetic_scan(0).shape[0])}
     for name, factory in SCORERS.items():
         cfg = dense if name in DENSE else config
-        m = measure_tick(factory(cfg), cfg, repeats if name != "vapor_reencode" else max(repeats // 10, 10))
+        try:
+            scorer = factory(cfg)
+        except ConfigError as exc:          # an optional runtime not installed (the [onnx] extra)
+            result[f"tick_{name}_ms"] = None
+            result[f"{name}_skipped"] = str(exc)
+            continue
+        m = measure_tick(scorer, cfg, repeats if name != "vapor_reencode" else max(repeats // 10, 10))
         result[f"tick_{name}_ms"] = m["tick"]
         result[f"tick_{name}_p90_ms"] = m["tick_p90"]
         result[f"{name}_perception_ms"] = m["perception"]

@@ -111,7 +111,10 @@ _VIEWS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 def supports(x: torch.Tensor, block) -> bool:
     """CPU float32 activations with no gradient wanted, and a block of float32 parameters (a CBAM of networks.py
-    with ReLU between its two MLP layers)."""
+    with ReLU between its two MLP layers). Never while torch traces the network (the ONNX export,
+    learning/onnx_export.py, traces it): a numba kernel is no graph operation, the torch operations are."""
+    if torch.jit.is_tracing():
+        return False
     return (not torch.is_grad_enabled() and x.device.type == "cpu" and x.dtype == torch.float32 and x.ndim == 4
             and block.spatial.conv.weight.dtype == torch.float32 and block.spatial.conv.weight.device.type == "cpu")
 

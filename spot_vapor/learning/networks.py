@@ -208,11 +208,13 @@ class ActionPath(nn.Module):
         vx, vy, wz = (v[..., i, None] for i in range(3))                    # (B, K, 1)
         theta = wz * self.times                                             # heading at each time (B, K, P)
         # Constant body velocity from the origin: x = vx S - vy C, y = vx C + vy S with S = sin(theta) / wz and
-        # C = (1 - cos theta) / wz; their wz -> 0 limits (t, wz t^2 / 2) where turning is negligible.
+        # C = (1 - cos theta) / wz; their wz -> 0 limits (t, wz t^2 / 2) where turning is negligible. 1 - cos theta
+        # is computed as 2 sin^2(theta / 2): the same number without the cancellation that costs float32 1 - cos
+        # three digits at theta = 0.01 (the runtimes' last-bit differences in cos then moved the path visibly).
         small = wz.abs() < 1e-3
         safe = torch.where(small, torch.ones_like(wz), wz)
         s = torch.where(small, self.times.expand_as(theta), torch.sin(theta) / safe)
-        c = torch.where(small, wz * self.times ** 2 / 2, (1 - torch.cos(theta)) / safe)
+        c = torch.where(small, wz * self.times ** 2 / 2, 2 * torch.sin(theta / 2) ** 2 / safe)
         x, y = vx * s - vy * c, vx * c + vy * s
         # Points to either side of the heading: (x, y) + d (-sin theta, cos theta).
         d = self.offsets

@@ -7,6 +7,9 @@ Learned scorers live in their own modules, imported only when asked for (torch s
 
 Each learned-scorer module defines ``build(name: str, config: Config, model_path: str | None) -> Scorer`` and
 raises ConfigError (naming the checkpoint file) for a missing or incompatible model.
+
+The model file's suffix picks the runtime: a ``.onnx`` critic (`spot-vapor export --format onnx`) runs the vapor
+scorers on onnxruntime (spot_vapor.control.scorers.vapor_onnx), anything else is a torch model file.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ LEARNED = {
     "bc": "spot_vapor.control.scorers.policy",
 }
 SCORER_NAMES = BUILTIN + tuple(LEARNED)
+ONNX_SUFFIX = ".onnx"
+ONNX_MODULE = "spot_vapor.control.scorers.vapor_onnx"
 
 
 class UnknownScorerError(ValueError):
@@ -51,6 +56,13 @@ def make_scorer(name: str, config, model_path: str | None = None) -> Scorer:
     module_name = LEARNED.get(name) or (LEARNED["vapor"] if name.startswith("vapor") else None)
     if module_name is None:
         raise UnknownScorerError(f"unknown planner/scorer {name!r}; known: {', '.join(SCORER_NAMES)}")
+    if model_path and str(model_path).lower().endswith(ONNX_SUFFIX):
+        if module_name != LEARNED["vapor"]:
+            from spot_vapor.config import ConfigError
+
+            raise ConfigError(str(model_path), "", f"only the vapor critics run from ONNX files; {name} needs its "
+                                                   f"torch model file (.pt)")
+        module_name = ONNX_MODULE
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:

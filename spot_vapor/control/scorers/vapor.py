@@ -17,32 +17,15 @@ import numpy as np
 import torch
 
 from spot_vapor.config import ConfigError
+from spot_vapor.control.scorers.model_checks import ABLATION_OF, check_perception
 from spot_vapor.learning.model_file import LoadedModel, load_model_file
 from spot_vapor.perception.observation import network_inputs
 
 SHIPPED_MODELS = Path(__file__).resolve().parents[2] / "data" / "models"
-ABLATION_OF = {"vapor": "none", "vapor-no-proprio": "no-proprio", "vapor-no-attention": "no-attention"}
 
 
 def shipped_model_path(name: str) -> Path:
     return SHIPPED_MODELS / f"{name}.pt"
-
-
-def check_perception(model: LoadedModel, config) -> None:
-    """The model must have been trained on maps made the way this configuration makes them."""
-    trained = {"intensity_map": "sum", **(model.meta.get("perception") or {})}   # older files: eq. 4's sum
-    live = config.perception
-    keys = ("map_size", "cell_size_m", "goal_weight", "intensity_map")
-    if trained["intensity_map"] == "sum":          # a mean map does not depend on eq. 4's scale
-        keys += ("intensity_full_scale",)
-    for key in keys:
-        if key not in trained or not hasattr(live, key):
-            continue
-        value, wanted = getattr(live, key), trained[key]
-        same = value == wanted if isinstance(wanted, str) else np.isclose(float(wanted), float(value))
-        if not same:
-            raise ConfigError(model.path, f"perception.{key}", f"model was trained with {wanted}, the "
-                                                               f"configuration has {value}")
 
 
 def observation_tensors(obs, device) -> tuple[torch.Tensor, torch.Tensor]:
@@ -126,8 +109,10 @@ def bench_scorer(config, reencode: bool = False) -> VaporScorer:
     frame = ActionFrame.of(action_scale, {"cell_size_m": config.perception.cell_size_m})
     critic = TwinCritic(config.perception.map_size, network, Variant(), n_heads=1, frame=frame)
     critic = critic.eval().requires_grad_(False)
+    perception = {key: getattr(config.perception, key) for key in ("map_size", "cell_size_m", "goal_weight")}
     model = LoadedModel(path="<untrained>", meta={"algo": "cql-sac", "ablation": "none", "updates": 0,
-                                                  "network": to_dict(network)},
+                                                  "network": to_dict(network), "action_scale": action_scale.tolist(),
+                                                  "map_size": config.perception.map_size, "perception": perception},
                         algo="cql-sac", ablation="none", action_scale=action_scale,
                         critic=critic, policy=PolicyHead(critic.feature_dim, network).eval(),
                         policy_kind="critic-features", device=torch.device("cpu"))
