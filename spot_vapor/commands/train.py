@@ -1,4 +1,5 @@
-"""`spot-vapor train --dataset FILE --algo cql-sac|iql|bc --out DIR`: offline RL on a goal-conditioned dataset.
+"""`spot-vapor train --dataset FILE|minari:NAME --algo cql-sac|iql|bc --out DIR`: offline RL on a goal-conditioned
+dataset (a `spot-vapor dataset` .npz, or a Minari dataset it wrote).
 
 Checkpoints every ``learning.train.checkpoint_every`` updates into DIR; ``--resume`` continues a run exactly (run it
 again with a larger ``--updates`` to go on across sittings); writes metrics.jsonl, curves.png and the model file
@@ -11,7 +12,9 @@ from spot_vapor.learning.config import ABLATIONS, ALGORITHMS, PRECISIONS
 
 
 def add_arguments(parser):
-    parser.add_argument("--dataset", required=True, help="dataset file made by `spot-vapor dataset`")
+    parser.add_argument("--dataset", required=True,
+                        help="dataset file made by `spot-vapor dataset`, or minari:NAME for a Minari dataset it "
+                             "wrote (under $MINARI_DATASETS_PATH)")
     parser.add_argument("--algo", required=True, choices=ALGORITHMS)
     parser.add_argument("--ablation", default="none", choices=ABLATIONS,
                         help="paper ablations: drop the attention blocks or the proprioception branch")
@@ -36,13 +39,18 @@ def main(args) -> int:
     from spot_vapor.validation import at_least, check_flags, seeds
 
     check_flags(args, at_least(args, 1, "updates", "threads") + seeds(args, "seed"))
-    from spot_vapor.learning.dataset import OfflineDataset   # torch: after the checks
+    from spot_vapor.learning import minari_export             # torch: after the checks
+    from spot_vapor.learning.dataset import OfflineDataset
     from spot_vapor.learning.trainer import train
 
     config = load_config(args.config)
     if args.precision is not None:
         config.learning.train = dataclasses.replace(config.learning.train, precision=args.precision)
-    dataset = OfflineDataset.load(args.dataset)
+    if args.dataset.startswith(minari_export.MINARI_PREFIX):
+        minari_export.require_minari("--dataset")
+        dataset = minari_export.load_minari(args.dataset[len(minari_export.MINARI_PREFIX):])
+    else:
+        dataset = OfflineDataset.load(args.dataset)
     seed = config.seed if args.seed is None else args.seed
     print(f"training {args.algo} ({args.ablation}) on {args.dataset}: {len(dataset)} transitions, seed {seed}",
           file=sys.stderr)

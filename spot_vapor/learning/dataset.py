@@ -16,9 +16,12 @@ The discount learning.gamma applies per transition. k = 1 gives one-tick transit
 
 Storage: maps and S_p are stored once per TICK (never per episode): ``intensity``, ``height`` (T, n, n) float16 in
 [0, 100] exactly as perception made them when the log was written, ``prop`` (T, 2) float32 S_p computed here with
-perception's StabilityTracker over the logged states. Per transition: global tick and next tick, goal (2,) in the body
-frame at both ticks, d_tot, action (3,), reward, done, the unweighted reward terms (4,) and the episode index. The
-sampler makes the goal maps per batch with perception's ``goal_maps`` (the same function the live loop uses).
+perception's StabilityTracker over the logged states, and in files built since the Gymnasium environment exists
+``velocity`` (T, 3) float32, the measured body velocity vx, vy (m/s), wz (rad/s) (the environment's observation holds
+it; learning/minari_export.py needs it, training does not). Per transition: global tick and next tick, goal (2,) in
+the body frame at both ticks, d_tot, action (3,), reward, done, the unweighted reward terms (4,) and the episode
+index. The sampler makes the goal maps per batch with perception's ``goal_maps`` (the same function the live loop
+uses).
 
 File: one .npz written atomically (temp + os.replace). ``meta`` (JSON inside the file) holds the format version, the
 dataset / reward / perception configuration, the stability model, action_scale, counts, the source logs and any
@@ -45,6 +48,8 @@ DATASET_FORMAT = "spot-vapor-dataset/2"      # /2: k-tick transitions, four rewa
 # Arrays every dataset file holds: name -> (dtype, trailing shape; "n" is the map size).
 _TICK_ARRAYS = {"intensity": (np.float16, ("n", "n")), "height": (np.float16, ("n", "n")),
                 "prop": (np.float32, (2,))}
+# Tick arrays that older files of the same format lack (checked where present).
+_OPTIONAL_TICK_ARRAYS = {"velocity": (np.float32, (3,))}
 _TRANSITION_ARRAYS = {"tick": (np.int64, ()), "next_tick": (np.int64, ()), "goal": (np.float32, (2,)),
                       "next_goal": (np.float32, (2,)), "d_tot": (np.float32, ()), "action": (np.float32, (3,)),
                       "reward": (np.float32, ()), "done": (np.bool_, ()), "reward_terms": (np.float32, (4,)),
@@ -113,7 +118,8 @@ class OfflineDataset:
                 if meta.get("format") != DATASET_FORMAT:
                     raise DatasetError(str(path), "format",
                                        f"expected {DATASET_FORMAT!r}, got {meta.get('format')!r}")
-                arrays = {name: npz[name] for name in (*_TICK_ARRAYS, *_TRANSITION_ARRAYS) if name in npz.files}
+                arrays = {name: npz[name] for name in (*_TICK_ARRAYS, *_OPTIONAL_TICK_ARRAYS, *_TRANSITION_ARRAYS)
+                          if name in npz.files}
         except DatasetError:
             raise
         except FileNotFoundError:
@@ -248,7 +254,8 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict[str, Any], source: s
     except (KeyError, TypeError, ValueError) as exc:
         raise DatasetError(source, "meta", f"incomplete dataset metadata ({exc})") from None
     lengths = {}
-    for group, spec in (("ticks", _TICK_ARRAYS), ("transitions", _TRANSITION_ARRAYS)):
+    optional = {name: spec for name, spec in _OPTIONAL_TICK_ARRAYS.items() if name in arrays}
+    for group, spec in (("ticks", {**_TICK_ARRAYS, **optional}), ("transitions", _TRANSITION_ARRAYS)):
         for name, (dtype, trailing) in spec.items():
             if name not in arrays:
                 raise DatasetError(source, name, "array missing")
@@ -313,6 +320,7 @@ class RunArrays:
     intensity: np.ndarray
     height: np.ndarray
     prop: np.ndarray
+    velocity: np.ndarray
     transitions: dict[str, np.ndarray]
     episodes: int
     reached: int
@@ -421,6 +429,7 @@ def episodes_from_log(log, rng: np.random.Generator, dcfg, rcfg, action_scale: n
     prop = _stability_per_tick(log, model, window, min_samples)
     return RunArrays(intensity=np.ascontiguousarray(t["intensity_map"], dtype=np.float16),
                      height=np.ascontiguousarray(t["height_map"], dtype=np.float16), prop=prop,
+                     velocity=np.ascontiguousarray(t["vel"], dtype=np.float32),
                      transitions=transitions, episodes=episodes, reached=reached, collisions=collisions,
                      measured_actions=int(measured[np.unique(transitions["tick"])].sum()) if parts else 0)
 
@@ -447,6 +456,15 @@ def build_dataset(log_paths: list[Path], out_path: str | Path, config, seed: int
     Bad or truncated logs: skipped with a DatasetBuildWarning, counted and listed (``on_bad_log: skip``), or a
     DatasetError naming the file (``on_bad_log: error``). No usable log at all is always an error.
     """
+    dataset = assemble_dataset(log_paths, config, seed, progress, target=str(out_path))
+    save_dataset(out_path, dataset.arrays, dataset.meta)
+    return dataset.meta["counts"]
+
+
+def assemble_dataset(log_paths: list[Path], config, seed: int, progress=None,
+                     target: str = "<dataset>") -> OfflineDataset:
+    """The dataset of ``log_paths`` in memory (build_dataset without the file; ``target`` names what it is for in
+    errors): what `spot-vapor dataset` writes as a .npz or as a Minari dataset."""
     from spot_vapor.learning.rewards import TERM_NAMES
     import warnings
 
@@ -464,7 +482,7 @@ def build_dataset(log_paths: list[Path], out_path: str | Path, config, seed: int
     say = progress or (lambda message: None)
     paths = sorted(Path(p) for p in log_paths)
     if not paths:
-        raise DatasetError(str(out_path), "--logs", "no raw logs (*.vlog) to build from")
+        raise DatasetError(target, "--logs", "no raw logs (*.vlog) to build from")
 
     runs: list[RunArrays] = []
     sources, skipped = [], []
@@ -509,7 +527,7 @@ def build_dataset(log_paths: list[Path], out_path: str | Path, config, seed: int
         say(f"  {path.name}: {len(log)} ticks, {run.episodes} episodes, {len(run.transitions['tick'])} transitions")
 
     if not runs:
-        raise DatasetError(str(out_path), "--logs", f"no usable raw log among {len(paths)} "
+        raise DatasetError(target, "--logs", f"no usable raw log among {len(paths)} "
                            f"({len(skipped)} skipped: {skipped[0]['reason'] if skipped else ''})")
     current = to_dict(pcfg)
     differing = [k for k in _MAP_KEYS if k in perception_meta and perception_meta[k] != current.get(k)]
@@ -522,6 +540,7 @@ def build_dataset(log_paths: list[Path], out_path: str | Path, config, seed: int
         "intensity": np.concatenate([r.intensity for r in runs]),
         "height": np.concatenate([r.height for r in runs]),
         "prop": np.concatenate([r.prop for r in runs]),
+        "velocity": np.concatenate([r.velocity for r in runs]),
     }
     episode_offset = 0
     parts = []
@@ -536,7 +555,7 @@ def build_dataset(log_paths: list[Path], out_path: str | Path, config, seed: int
         arrays[name] = np.concatenate([p[name] for p in parts])
     n_trans = len(arrays["tick"])
     if n_trans == 0:
-        raise DatasetError(str(out_path), "--logs", "the logs hold no 8-20 m segments: no episodes (drive longer)")
+        raise DatasetError(target, "--logs", "the logs hold no 8-20 m segments: no episodes (drive longer)")
     terms = arrays["reward_terms"]
     summary = {
         "logs": len(paths), "logs_used": len(runs), "logs_skipped": len(skipped), "skipped": skipped,
@@ -559,8 +578,7 @@ def build_dataset(log_paths: list[Path], out_path: str | Path, config, seed: int
         "dataset_config": to_dict(dcfg), "reward_config": to_dict(rcfg), "gamma": config.learning.gamma,
         "sources": sources, "run_tick_offsets": offsets.tolist(), "counts": summary,
     }
-    save_dataset(out_path, arrays, meta)
-    return summary
+    return OfflineDataset(arrays, meta, target)
 
 
 def _stats(x: np.ndarray) -> dict[str, float]:
