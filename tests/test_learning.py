@@ -504,7 +504,7 @@ def test_vapor_scorer_refuses_a_model_of_another_ablation_or_without_critic(tmp_
 
 def test_learned_scorers_refuse_a_model_trained_on_intensity_maps_made_another_way():
     from spot_vapor.config import Config
-    from spot_vapor.control.scorers.vapor import check_perception
+    from spot_vapor.control.scorers.model_checks import check_perception
     from spot_vapor.perception.config import PerceptionConfig
 
     def model(**perception):

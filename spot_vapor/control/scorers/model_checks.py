@@ -28,3 +28,20 @@ def check_perception(model, config) -> None:
         if not same:
             raise ConfigError(model.path, f"perception.{key}", f"model was trained with {wanted}, the "
                                                                f"configuration has {value}")
+
+
+def vapor_ablation(name: str) -> str:
+    """The ablation a vapor scorer ``name`` needs its model trained with; ConfigError naming --planner otherwise."""
+    if name not in ABLATION_OF:
+        raise ConfigError("--planner", "", f"unknown vapor variant {name!r}; known: {', '.join(ABLATION_OF)}")
+    return ABLATION_OF[name]
+
+
+def check_vapor_model(name: str, model, config) -> None:
+    """A critic (``meta``, ``path``) for the vapor scorer ``name``: trained with its ablation, on maps made the way
+    this configuration makes them; ConfigError naming the file otherwise."""
+    want, ablation = vapor_ablation(name), model.meta.get("ablation")
+    if ablation != want:
+        raise ConfigError(model.path, "ablation", f"scorer {name!r} needs a model trained with ablation {want!r}, "
+                                                  f"this one has {ablation!r}")
+    check_perception(model, config)

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from spot_vapor.config import ConfigError
-from spot_vapor.control.scorers.model_checks import ABLATION_OF, check_perception
+from spot_vapor.control.scorers.model_checks import check_vapor_model, vapor_ablation
 from spot_vapor.learning.model_file import LoadedModel, load_model_file
 from spot_vapor.perception.observation import network_inputs
 
@@ -73,15 +73,9 @@ class VaporScorer:
 
 
 def build(name: str, config, model_path: str | None = None) -> VaporScorer:
-    want = ABLATION_OF.get(name)
-    if want is None:
-        raise ConfigError("--planner", "", f"unknown vapor variant {name!r}; known: {', '.join(ABLATION_OF)}")
-    path = Path(model_path) if model_path else shipped_model_path(name)
-    model = load_model_file(path)
-    if model.ablation != want:
-        raise ConfigError(str(path), "ablation", f"scorer {name!r} needs a model trained with ablation {want!r}, "
-                                                 f"this one has {model.ablation!r}")
-    check_perception(model, config)
+    vapor_ablation(name)
+    model = load_model_file(Path(model_path) if model_path else shipped_model_path(name))
+    check_vapor_model(name, model, config)
     return VaporScorer(model, name)
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from spot_vapor.config import ConfigError
-from spot_vapor.control.scorers.model_checks import ABLATION_OF, check_perception
+from spot_vapor.control.scorers.model_checks import check_vapor_model, vapor_ablation
 from spot_vapor.perception.observation import network_inputs
 
 # The graph's contract; learning/onnx_export.py writes it.
@@ -87,12 +87,7 @@ class OnnxVaporScorer:
 
 
 def build(name: str, config, model_path: str | None = None) -> OnnxVaporScorer:
-    want = ABLATION_OF.get(name)
-    if want is None:
-        raise ConfigError("--planner", "", f"unknown vapor variant {name!r}; known: {', '.join(ABLATION_OF)}")
+    vapor_ablation(name)
     critic = OnnxCritic(model_path)
-    if critic.meta.get("ablation") != want:
-        raise ConfigError(critic.path, "ablation", f"scorer {name!r} needs a model trained with ablation {want!r}, "
-                                                   f"this one has {critic.meta.get('ablation')!r}")
-    check_perception(critic, config)
+    check_vapor_model(name, critic, config)
     return OnnxVaporScorer(critic, name)
