@@ -16,6 +16,10 @@ Keys:
                             route, the end checks and the reward, spot_vapor/gym/env.py) per wall second, the same
                             steering law choosing each step's action, median over repeats
     env_real_time_factor    the same as simulated seconds per wall second (target 5x)
+    cpu_real_time_factor, env_cpu_real_time_factor
+                            the closed loop's and the env's simulated seconds per second of this process's CPU time:
+                            the speed on a core of its own, which the wall-clock figures only show on a quiet
+                            machine (on a shared one the other jobs' share of the core counts against them)
 """
 
 from __future__ import annotations
@@ -37,25 +41,28 @@ def steer_to_goal(state, goal) -> tuple[float, float, float]:
 
 
 def _env_steps(sim_seconds: float, seed: int = 0) -> dict:
-    """SpotVapor-v0 on WORLD, stepped with steer_to_goal for ``sim_seconds`` of simulated time (resets excluded)."""
+    """SpotVapor-v0 on WORLD as written (the closed loop's world), stepped with steer_to_goal for ``sim_seconds`` of
+    simulated time (resets excluded)."""
     from spot_vapor.gym.env import SpotVaporEnv
 
     env = SpotVaporEnv(world=WORLD)
     try:
-        env.reset(seed=seed)
-        steps, wall, sim, finished = 0, 0.0, 0.0, 0.0
+        env.reset(seed=seed, options={"vary": False})
+        steps, wall, cpu, sim, finished = 0, 0.0, 0.0, 0.0, 0.0
         while sim < sim_seconds - 1e-9:
-            wall0 = time.perf_counter()
+            wall0, cpu0 = time.perf_counter(), time.process_time()
             _, _, terminated, truncated, info = env.step(steer_to_goal(env.state, env.world.goal))
             wall += time.perf_counter() - wall0
+            cpu += time.process_time() - cpu0
             steps += 1
             sim = finished + info["time_s"]
             if terminated or truncated:
                 finished = sim
-                env.reset()
+                env.reset(options={"vary": False})
     finally:
         env.close()
-    return {"env_steps_per_s": steps / wall, "env_real_time_factor": sim / wall}
+    return {"env_steps_per_s": steps / wall, "env_real_time_factor": sim / wall,
+            "env_cpu_real_time_factor": sim / max(cpu, 1e-9)}
 
 
 def _closed_loop(sim_seconds: float, seed: int = 0) -> dict:
@@ -73,14 +80,14 @@ def _closed_loop(sim_seconds: float, seed: int = 0) -> dict:
             backend.timing[key] = 0 if isinstance(backend.timing[key], int) else 0.0
         sim0 = backend.now()
         active = []
-        wall0 = time.perf_counter()
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         while backend.now() - sim0 < sim_seconds - 1e-9:
             state = backend.read_state()
             backend.read_scan()
             backend.send_velocity(*steer_to_goal(state, world.goal), 0.5)
             backend.sleep(0.1)
             active.append(backend.vegetation.active_stalk_count())
-        wall = time.perf_counter() - wall0
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
         timing = dict(backend.timing)
         sim = backend.now() - sim0
         final = backend.read_state()
@@ -90,6 +97,7 @@ def _closed_loop(sim_seconds: float, seed: int = 0) -> dict:
     non_lidar = max(wall - timing["lidar_s"], 1e-9)
     return {
         "real_time_factor": sim / wall,
+        "cpu_real_time_factor": sim / max(cpu, 1e-9),
         "lidar_scan_ms": 1000.0 * timing["lidar_s"] / max(timing["lidar_scans"], 1),
         "physics_steps_per_s": steps / non_lidar,
         "physics_step_ms": 1000.0 * timing["physics_s"] / steps,

@@ -18,8 +18,8 @@ of them, together holding each of the episode's transitions exactly once, each e
 
 The dataset's metadata (format, configurations, action_scale, perception, stability model, counts) is kept in the
 Minari metadata under ``spot_vapor``; ``recover_environment()`` gives SpotVapor-v0 in the local setting (the datasets'
-goals are the goal itself) on ``env_world`` (default: the environment's default world). The dataset is written under
-a temporary folder beside it and renamed into place: a crash leaves no half dataset under its id.
+goals are the goal itself) on ``env_world`` (default: the environment's default world). The dataset is written into
+a temporary folder in Minari's root and renamed into place: a crash leaves no half dataset under its id.
 
 Reading (``load_minari(dataset_id)``): the OfflineDataset of those steps, its transitions in the dataset's order
 again (``infos.transition``), so a training batch drawn from it equals the .npz's batch for the same indices. The
@@ -46,7 +46,7 @@ META_KEY = "spot_vapor"
 
 
 def require_minari(flag: str) -> None:
-    """A ConfigError naming ``flag`` when Minari (the [gym] extra) is not installed."""
+    """A DatasetError (a ConfigError) naming ``flag`` when Minari (the [gym] extra) is not installed."""
     try:
         import minari  # noqa: F401
     except ImportError:
