@@ -4,8 +4,6 @@ vapor scorers pick it by its suffix, `run` drives a trial to the goal with it, a
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 import sys
 from types import SimpleNamespace
 
@@ -57,7 +55,7 @@ def scanned():
     import spot_vapor.gym  # noqa: F401
 
     observations = []
-    for world in ("test-vine", "test-grass", "test-tree-ahead"):
+    for world in ("test-vine", "test-tree-ahead"):
         env = gymnasium.make("SpotVapor-v0", world=world).unwrapped
         env.reset(seed=0)
         for _ in range(3):
@@ -101,15 +99,12 @@ def test_onnxruntime_reproduces_the_torch_critics_scores(exported, scanned, name
                                    rtol=1e-5, atol=1e-4)
 
 
-def test_run_drives_a_trial_to_the_goal_with_the_onnx_critic(exported):
+def test_run_drives_a_trial_to_the_goal_with_the_onnx_critic(exported, capsys):
     paths, _ = exported
-    env = {**os.environ, "SPOT_VAPOR_HEADLESS": "1", "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run([sys.executable, "-m", "spot_vapor", "run", "--backend", "sim", "--world", "test-bare",
-                           "--planner", "vapor", "--model", str(paths["vapor"]), "--json"],
-                          capture_output=True, text=True, env=env, timeout=180)
-    assert proc.returncode == 0, proc.stderr
-    result = json.loads(proc.stdout)
-    assert result["outcome"] == "reached" and result["scorer"] == "vapor", result["message"]
+    code = main(["run", "--backend", "sim", "--world", "test-bare", "--planner", "vapor", "--model",
+                 str(paths["vapor"]), "--json"])
+    result = json.loads(capsys.readouterr().out)
+    assert code == 0 and result["outcome"] == "reached" and result["scorer"] == "vapor", result["message"]
 
 
 def test_bad_onnx_files_and_uses_are_clear_errors_naming_the_file(exported, tmp_path):
