@@ -104,7 +104,7 @@ def test_steps_are_the_datasets_transitions_of_the_same_driving(tmp_path):
     config = load_config(overrides={"learning.dataset.goal_min_m": 1.0, "learning.dataset.episodes_per_run": 1})
     k = config.learning.dataset.ticks_per_transition
     actions = [(0.5, 0.0, 0.2)] * 4 + [(0.6, 0.2, 0.0)] * 4 + [(0.4, 0.0, -0.3)] * 4
-    world = load_env_world("test-bare")
+    world = load_env_world("test-grass")          # grass: the vegetation term is not zero
     ticks, steps = _drive(gymnasium.make("SpotVapor-v0", world=world, setting="local", config=config), actions, 3)
     assert len(steps) == len(actions) and not steps[-1][2]          # the first drive never ends on its own
     log = _write_log(tmp_path / "drive.vlog", ticks, steps, k, config)
