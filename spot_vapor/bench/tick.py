@@ -52,7 +52,7 @@ def _vapor_onnx_bench_scorer(config):
 
     with tempfile.TemporaryDirectory(prefix="spot-vapor-bench-") as folder:
         path = export_critic(_vapor_bench_scorer(config, reencode=False).model, Path(folder) / "critic.onnx")
-        return OnnxVaporScorer(OnnxCritic(path))        # the session holds the graph: the file may go
+        return OnnxVaporScorer(OnnxCritic(path))        # onnxruntime holds the graph: the file may go
 
 
 SCORERS = {
