@@ -26,8 +26,9 @@ def _umask() -> int:
 
 
 @contextmanager
-def atomic_file(path: str | os.PathLike, mode: str = "w", *, fsync: bool = False) -> Iterator[IO]:
-    """Open a temp file beside ``path`` for writing; on a clean exit it replaces ``path``, on an error it is removed.
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """A temp file's path beside ``path``, for a writer that opens its file by name (the raw-log writer); on a clean
+    exit the file written there replaces ``path``, on an error it is removed. The writer flushes and closes it.
 
     The file gets the usual permissions (mkstemp's 0600 would make shipped and shared artefacts unreadable).
     """
@@ -35,18 +36,26 @@ def atomic_file(path: str | os.PathLike, mode: str = "w", *, fsync: bool = False
     path.parent.mkdir(parents=True, exist_ok=True)
     _remove_stale_temps(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
     try:
-        with os.fdopen(fd, mode) as fh:
-            yield fh
-            fh.flush()
-            if fsync:
-                os.fsync(fh.fileno())
+        yield Path(tmp)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+@contextmanager
+def atomic_file(path: str | os.PathLike, mode: str = "w", *, fsync: bool = False) -> Iterator[IO]:
+    """Open a temp file beside ``path`` for writing; on a clean exit it replaces ``path``, on an error it is removed."""
+    with atomic_path(path) as tmp:
+        with open(tmp, mode) as fh:
+            yield fh
+            fh.flush()
+            if fsync:
+                os.fsync(fh.fileno())
 
 
 def _remove_stale_temps(path: Path) -> None:
