@@ -15,6 +15,7 @@ COMMANDS = {
     "world": ("spot_vapor.commands.world", "check or generate world files"),
     "collect": ("spot_vapor.commands.collect", "drive the simulated Spot through generated worlds and log it"),
     "record": ("spot_vapor.commands.record", "record raw logs from a real Spot while an operator drives it"),
+    "import-bag": ("spot_vapor.commands.import_bag", "turn ROS 1 / ROS 2 bags of a Spot's driving into raw logs"),
     "dataset": ("spot_vapor.commands.dataset", "build a goal-conditioned offline-RL dataset from raw logs"),
     "train": ("spot_vapor.commands.train", "train CQL-SAC, IQL or BC on a dataset"),
     "eval": ("spot_vapor.commands.eval", "reproduce the paper's Tables I and II in simulation"),
