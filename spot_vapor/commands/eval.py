@@ -19,6 +19,7 @@ MAX_TRIALS = 10_000       # per method and world: every trial's spec is made up 
 def add_arguments(parser):
     from spot_vapor.commands.run import add_setting_argument
     from spot_vapor.evaluation.trials import PAPER_METHODS
+    from spot_vapor.ray_engine import add_engine_arguments
 
     parser.add_argument("--methods", default=",".join(PAPER_METHODS),
                         help="comma-separated scorer names (default: every Table I method)")
@@ -27,8 +28,9 @@ def add_arguments(parser):
                              "worlds vine-gate, grass-band, hedge-wall, forest-undergrowth)")
     parser.add_argument("--trials", type=int, default=10, help="trials per method per world (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="drives every trial's start jitter and vegetation seed")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                        help="parallel trial processes (default: the cores there are)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="trials at a time (default: the cores there are; with --engine ray the cluster's CPUs)")
+    add_engine_arguments(parser, "trial")
     parser.add_argument("--out", default="runs/eval", help="output folder (default runs/eval)")
     parser.add_argument("--resume", action="store_true",
                         help="finish an interrupted evaluation in --out, or add --methods to it (same worlds, "
@@ -45,6 +47,7 @@ def main(args) -> int:
     from spot_vapor.evaluation import report
     from spot_vapor.evaluation.runner import ResultsFile, check_scorers, run_trials
     from spot_vapor.evaluation.trials import make_specs
+    from spot_vapor.ray_engine import check_engine_flags
     from spot_vapor.sim.world import resolve_world
     from spot_vapor.validation import MAX_WORKERS, check_flags, seeds, within
 
@@ -54,6 +57,7 @@ def main(args) -> int:
             raise ConfigError("--methods", m, f"unknown method; known: {', '.join(SCORER_NAMES)}")
     check_flags(args, within(args, 1, MAX_TRIALS, "trials") + within(args, 1, MAX_WORKERS, "workers") +
                 seeds(args, "seed"))
+    check_engine_flags(args)
     model_paths = {}
     for item in args.model:
         method, sep, path = item.partition("=")
@@ -89,14 +93,16 @@ def main(args) -> int:
             print(f"eval: adding {', '.join(added)} to the evaluation in {out}", file=sys.stderr)
     finished = {(r["method"], r["world"], r["trial"]) for r in done}
     todo = [s for s in specs if s.key not in finished]
+    where = (f"Ray ({args.ray_address or os.environ.get('RAY_ADDRESS') or 'local'})" if args.engine == "ray" else
+             f"{args.workers or os.cpu_count() or 1} worker processes")
     print(f"eval: {len(specs)} trials ({len(methods)} methods x {len(world_paths)} worlds x {args.trials}), "
-          f"{len(specs) - len(todo)} already done, {args.workers} workers -> {out}", file=sys.stderr)
+          f"{len(specs) - len(todo)} already done, on {where} -> {out}", file=sys.stderr)
     results = ResultsFile(results_path, header)
     started = time.monotonic()
     interrupted = False
     previous_handlers = _interrupt_on_signals()
     try:
-        run_trials(todo, config, results, args.workers)
+        run_trials(todo, config, results, args.workers, engine=args.engine, ray_address=args.ray_address)
     except KeyboardInterrupt:
         interrupted = True
         print("interrupted: finished trials are kept; rerun with --resume to complete", file=sys.stderr)

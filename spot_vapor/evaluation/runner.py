@@ -1,9 +1,12 @@
-"""Run trials in parallel worker processes, isolating failures and surviving interrupts.
+"""Run trials in parallel, isolating failures and surviving interrupts.
 
-Each trial runs in a child process of its own (forked: no re-import cost), so a trial that raises — or crashes
-the interpreter outright — is recorded as that trial's ``error`` and the others go on. Every finished trial is
-appended to ``trials.jsonl`` at once (one line, flushed and fsynced), so an interrupt loses only the trials in
-flight, and ``--resume`` runs just the missing ones.
+Two engines run the same trial function (``trial_record``) on the same specs, so they give the same records:
+- ``processes`` (the default): each trial in a child process of its own (forked: no re-import cost), so a trial
+  that raises — or crashes the interpreter outright — is recorded as that trial's ``error`` and the others go on;
+- ``ray``: each trial a Ray task (spot_vapor/ray_engine.py) on a cluster or a local Ray; its world travels with the
+  task, parsed here; a trial whose worker dies runs once more, and is recorded as an error if it dies again.
+Every finished trial is appended to ``trials.jsonl`` at once (one line, flushed and fsynced), by this process, so
+an interrupt loses only the trials in flight, and ``--resume`` runs just the missing ones, with either engine.
 """
 
 from __future__ import annotations
@@ -30,8 +33,9 @@ RESULTS_FORMAT = "spot-vapor-eval/1"
 TRAJECTORY_STEP_M = 0.1   # trajectories are stored decimated to this spacing
 
 
-def run_one(spec: TrialSpec, config) -> dict:
-    """Run one trial in this process; return its JSON-safe record (raises on failure)."""
+def run_one(spec: TrialSpec, config, world=None) -> dict:
+    """Run one trial in this process; return its JSON-safe record (raises on failure). ``world``: the spec's world
+    file as loaded (None: load it here)."""
     import torch
 
     torch.set_num_threads(1)  # one trial per core: intra-op threads would only fight each other
@@ -40,7 +44,7 @@ def run_one(spec: TrialSpec, config) -> dict:
     from spot_vapor.driver.sim_backend import SimBackend
     from spot_vapor.sim.world import load_world
 
-    world = vary_world(load_world(spec.world_path), spec.seed, spec.trial)
+    world = vary_world(world if world is not None else load_world(spec.world_path), spec.seed, spec.trial)
     scorer = make_scorer(spec.method, config, spec.model_path)
     with SimBackend(world, config.sim, seed=world.seed) as backend:
         result = run_trial(backend, None, scorer, config, world=world, handle_signals=False, plot=False,
@@ -95,16 +99,22 @@ def error_record(spec: TrialSpec, message: str) -> dict:
             "mean_current_a": math.nan, "mode_switches": 0, "message": message, "trajectory": []}
 
 
+def trial_record(spec: TrialSpec, config, world=None) -> dict:
+    """``run_one``'s record, or the error record of what it raised: what either engine records for a trial."""
+    try:
+        return run_one(spec, config, world)
+    except BaseException as exc:  # noqa: BLE001 — everything a trial can raise becomes its recorded failure ...
+        if isinstance(exc, KeyboardInterrupt):      # ... but an interrupt: Ray cancels a task with one
+            raise
+        return error_record(spec, f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}")
+
+
 def _child(spec: TrialSpec, config, conn) -> None:
     # Interrupts are the parent's business: it stops the evaluation and kills the children. A child that caught a
     # terminal's Ctrl-C itself would record its trial as an error, and a resume would then skip that trial.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    try:
-        record = run_one(spec, config)
-    except BaseException as exc:  # noqa: BLE001 — everything a trial can raise becomes its recorded failure
-        record = error_record(spec, f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=8)}")
-    conn.send(record)
+    conn.send(trial_record(spec, config))
     conn.close()
 
 
@@ -162,16 +172,60 @@ class ResultsFile:
         return header, records
 
 
-def run_trials(specs: list[TrialSpec], config, results: ResultsFile, workers: int, progress=sys.stderr,
-               trial_timeout_s: float = 1800.0) -> list[dict]:
-    """Run ``specs`` with at most ``workers`` concurrent child processes; return the new records in finish order."""
+class _Finished:
+    """Appends each finished trial's record to the results file, keeps it, and prints a progress line."""
+
+    def __init__(self, specs: list[TrialSpec], results: ResultsFile, progress):
+        self.results, self.progress, self.total = results, progress, len(specs)
+        self.records: list[dict] = []
+        self.per_method = Counter()
+        self.totals = Counter(s.method for s in specs)
+        self.started_at = time.monotonic()
+
+    def add(self, spec: TrialSpec, record: dict) -> None:
+        self.results.add(record)
+        self.records.append(record)
+        self.per_method[spec.method] += 1
+        elapsed = time.monotonic() - self.started_at
+        status = ", ".join(f"{m} {self.per_method[m]}/{self.totals[m]}" for m in self.totals)
+        print(f"[{len(self.records)}/{self.total} trials, {elapsed:.0f} s] {spec.method} on "
+              f"{spec.world_name} #{spec.trial}: {record['outcome']}  ({status})", file=self.progress, flush=True)
+
+
+def run_trials(specs: list[TrialSpec], config, results: ResultsFile, workers: int | None, progress=sys.stderr,
+               trial_timeout_s: float = 1800.0, engine: str = "processes", ray_address: str | None = None
+               ) -> list[dict]:
+    """Run ``specs`` with the engine, at most ``workers`` at a time (None: the cores there are; for Ray the
+    cluster's CPUs); append each record to ``results`` as it finishes; return the new records in finish order."""
+    finished = _Finished(specs, results, progress)
+    if engine == "ray":
+        _run_on_ray(specs, config, finished, workers, trial_timeout_s, ray_address, progress)
+    else:
+        _run_in_processes(specs, config, finished, workers or os.cpu_count() or 1, trial_timeout_s)
+    return finished.records
+
+
+def _run_on_ray(specs, config, finished: _Finished, workers, trial_timeout_s, ray_address, progress) -> None:
+    from spot_vapor.ray_engine import run_tasks
+    from spot_vapor.sim.world import load_world
+
+    worlds = {path: load_world(path) for path in dict.fromkeys(s.world_path for s in specs)}
+    jobs = [(spec, config, worlds[spec.world_path]) for spec in specs]
+    for outcome in run_tasks(trial_record, jobs, address=ray_address, max_in_flight=workers,
+                             timeout_s=trial_timeout_s, describe=lambda i: _trial_name(specs[i]),
+                             progress=lambda message: print(message, file=progress, flush=True)):
+        spec = specs[outcome.index]
+        finished.add(spec, outcome.result if outcome.error is None else error_record(spec, outcome.error))
+
+
+def _trial_name(spec: TrialSpec) -> str:
+    return f"{spec.method} on {spec.world_name} #{spec.trial}"
+
+
+def _run_in_processes(specs, config, finished: _Finished, workers: int, trial_timeout_s: float) -> None:
     ctx = mp.get_context("fork")
     pending = list(specs)
     running: dict = {}  # conn -> (process, spec, started)
-    done_records = []
-    per_method = Counter()
-    totals = Counter(s.method for s in specs)
-    started_at = time.monotonic()
     try:
         while pending or running:
             while pending and len(running) < max(1, workers):
@@ -199,19 +253,12 @@ def run_trials(specs: list[TrialSpec], config, results: ResultsFile, workers: in
                 proc.join(5)
                 conn.close()
                 del running[conn]
-                results.add(record)
-                done_records.append(record)
-                per_method[spec.method] += 1
-                elapsed = time.monotonic() - started_at
-                status = ", ".join(f"{m} {per_method[m]}/{totals[m]}" for m in totals)
-                print(f"[{len(done_records)}/{len(specs)} trials, {elapsed:.0f} s] {spec.method} on "
-                      f"{spec.world_name} #{spec.trial}: {record['outcome']}  ({status})", file=progress, flush=True)
+                finished.add(spec, record)
     finally:
         for conn, (proc, _, _) in running.items():
             if proc.is_alive():
                 proc.kill()
             proc.join(5)
-    return done_records
 
 
 def spec_dict(spec: TrialSpec) -> dict:
