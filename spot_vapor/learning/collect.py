@@ -14,6 +14,7 @@ computed by perception's scan_cost_maps, once per new scan.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -168,10 +169,26 @@ def _stderr(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def collect(out_dir: str | Path, worlds: int, minutes: float, seed: int, config: Config, workers: int = 1,
-            progress: Callable[[str], None] | None = _stderr) -> list[RunSummary]:
+def collect_run_in_memory(index: int, seed: int, minutes: float, config: Config) -> tuple[RunSummary, bytes]:
+    """``collect_run`` into a temp folder of the machine it runs on: its summary and the log's bytes. For a Ray
+    worker, whose files would stay on its node: the process that submitted the run writes the log."""
+    import tempfile
+
+    import torch
+
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory(prefix="spot-vapor-collect-") as tmp:
+        summary = collect_run(index, seed, minutes, config, tmp, progress=_stderr)
+        return summary, Path(summary.path).read_bytes()
+
+
+def collect(out_dir: str | Path, worlds: int, minutes: float, seed: int, config: Config, workers: int | None = 1,
+            progress: Callable[[str], None] | None = _stderr, engine: str = "processes",
+            ray_address: str | None = None) -> list[RunSummary]:
     """Collect ``worlds`` runs of ``minutes`` each into ``out_dir``; complete runs are skipped. Returns summaries in
-    run order."""
+    run order. ``engine`` "processes": ``workers`` simulator processes here (None: 1); "ray": each run a Ray task
+    (spot_vapor/ray_engine.py), at most ``workers`` at a time (None: the cluster's CPUs), its log written here
+    atomically when the run is done."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda message: None)
@@ -197,18 +214,34 @@ def collect(out_dir: str | Path, worlds: int, minutes: float, seed: int, config:
             f"{s.bytes / 1e6:.1f} MB, {s.collisions} collisions, {s.recoveries} recoveries | this session "
             f"{sim_done / 60:.1f} sim min in {wall / 60:.1f} wall min ({sim_done / max(wall, 1e-9):.2f}x)")
 
-    def failed(i: int, exc: BaseException) -> RunSummary:
+    def failed(i: int, error: str) -> RunSummary:
         # One bad world must not end an unattended collection: report it, go on, retry it next time.
-        say(f"run {i:04d} FAILED: {type(exc).__name__}: {exc}")
+        say(f"run {i:04d} FAILED: {error}")
         return RunSummary(index=i, path=str(run_path(out_dir, i)), world="", world_seed=world_seed(seed, i),
-                          skipped=False, ticks=0, sim_s=0.0, wall_s=0.0, bytes=0, error=f"{type(exc).__name__}: {exc}")
+                          skipped=False, ticks=0, sim_s=0.0, wall_s=0.0, bytes=0, error=error)
 
-    if workers <= 1:
+    if engine == "ray":
+        from spot_vapor.atomic import atomic_file
+        from spot_vapor.ray_engine import run_tasks
+
+        for outcome in run_tasks(collect_run_in_memory, [(i, seed, minutes, config) for i in todo],
+                                 address=ray_address, max_in_flight=workers,
+                                 describe=lambda k: f"run {todo[k]:04d}", progress=say):
+            i = todo[outcome.index]
+            if outcome.error is not None:
+                summaries[i] = failed(i, outcome.error)
+                continue
+            summary, data = outcome.result
+            with atomic_file(run_path(out_dir, i), "wb", fsync=True) as fh:
+                fh.write(data)
+            summaries[i] = dataclasses.replace(summary, path=str(run_path(out_dir, i)))
+            report(summaries[i])
+    elif (workers or 1) <= 1:
         for i in todo:
             try:
                 summaries[i] = collect_run(i, seed, minutes, config, out_dir, progress=progress)
             except Exception as exc:
-                summaries[i] = failed(i, exc)
+                summaries[i] = failed(i, f"{type(exc).__name__}: {exc}")
                 continue
             report(summaries[i])
     else:
@@ -219,7 +252,7 @@ def collect(out_dir: str | Path, worlds: int, minutes: float, seed: int, config:
                 try:
                     summaries[i] = future.result()
                 except Exception as exc:
-                    summaries[i] = failed(i, exc)
+                    summaries[i] = failed(i, f"{type(exc).__name__}: {exc}")
                     continue
                 report(summaries[i])
     return [summaries[i] for i in range(worlds)]
