@@ -29,6 +29,13 @@ from spot_vapor.cli import main as cli_main
     (["emulate", "--clock-offset", "nan"], "error: --clock-offset: expected a finite number, got nan"),
     (["record", "--hostname", "127.0.0.1", "--out", "x", "--rate-hz", "0"], "error: --rate-hz: must be within [0.5, 50]"),
     (["record", "--hostname", "127.0.0.1", "--out", "x", "--duration", "0"], "error: --duration: must be > 0"),
+    (["import-bag", "x.bag", "--out", "x", "--rate-hz", "0"], "error: --rate-hz: must be within [0.5, 50]"),
+    (["import-bag", "x.bag", "--out", "x", "--azimuth-step", "-0.2"], "error: --azimuth-step: must be > 0"),
+    (["import-bag", "x.bag", "--out", "x", "--lidar-mount", "0", "0", "nan", "0", "0", "0"],
+     "error: --lidar-mount: expected finite numbers"),
+    (["eval", "--ray-address", "127.0.0.1:6379"], "error: --ray-address: only with --engine ray"),
+    (["collect", "--worlds", "1", "--minutes", "1", "--out", "x", "--ray-address", "127.0.0.1:6379"],
+     "error: --ray-address: only with --engine ray"),
 ])
 def test_a_number_out_of_range_is_an_error_naming_the_flag(argv, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
