@@ -416,7 +416,6 @@ def import_bag(bag: Bag, topics: dict[str, str | None], log_path: str | Path, co
     rank_of = np.empty(len(by_stamp), np.int64)
     rank_of[by_stamp] = np.arange(len(by_stamp))
     needed = {t.cloud for t in ticks if t.cloud >= 0}
-    scan_cost_maps(None, config.perception)         # compile the cost maps' kernels before the first cloud
 
     info = {"imported_from": str(bag.path), "bag_format": bag.format, "topics": topics, "rate_hz": rate_hz,
             "lidar_mount": list(options.lidar_mount) if options.lidar_mount is not None else None,

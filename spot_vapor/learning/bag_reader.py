@@ -112,6 +112,8 @@ def _open_whole_or_cut(path: Path, reader_paths: list[Path], fmt: str, storage: 
         if cut is None:
             raise BagError(str(path), "", f"unreadable bag ({exc})") from None
         return cut
+    except Exception as exc:  # noqa: BLE001 — whatever else rosbags or its storage libraries raise on a bad file
+        raise BagError(str(path), "", f"unreadable bag ({type(exc).__name__}: {exc})") from None
     return Bag(path, fmt, source.topics(), None, source)
 
 
@@ -121,11 +123,9 @@ def _open_storage_files(path: Path, storage: list[Path], fmt: str, why: str) -> 
         if bag is None:
             raise BagError(str(path), "", f"{why}, and they hold no complete message")
         return bag
-    from rosbags.highlevel import AnyReaderError
-
     try:
         source = _RosbagsSource(storage)
-    except AnyReaderError as exc:
+    except Exception as exc:  # noqa: BLE001 — AnyReaderError, or what its storage libraries raise on a bad file
         raise BagError(str(path), "", f"{why}, and they are unreadable ({exc})") from None
     return Bag(path, fmt, source.topics(), why, source)
 
@@ -133,7 +133,12 @@ def _open_storage_files(path: Path, storage: list[Path], fmt: str, why: str) -> 
 def _salvage(path: Path, storage: list[Path], fmt: str, why: str) -> Bag | None:
     """A Bag over the complete records of cut storage files, or None when none has a complete message."""
     scanner = _Ros1Scan if fmt == "ROS 1" else _McapScan
-    source = _ScannedSource([scanner(p) for p in storage])
+    try:
+        source = _ScannedSource([scanner(p) for p in storage])
+    except BagError:
+        raise
+    except Exception as exc:  # noqa: BLE001 — a damaged record or message definition in what was read
+        raise BagError(str(path), "", f"{why}, and what is left is unreadable ({type(exc).__name__}: {exc})") from None
     topics = source.topics()
     if not topics:
         return None
@@ -225,24 +230,38 @@ def _idl_parts(text: str) -> list[str]:
     return [part.split("\n", 1)[1] for part in text.split(separator)[1:]]
 
 
-class _Ros1Scan:
-    """A ROS 1 bag read chunk by chunk from the start, up to its last complete chunk (the index is not needed)."""
+class _FileScan:
+    """A storage file read record by record from its start: ``records()`` yields (channel, log time ns, raw message)
+    and leaves in ``stopped`` how far it got; ``channels`` fills as it reads."""
+
+    MAGIC, KIND = b"", ""
+    DESERIALIZER = ""       # the typestore's method for this format's message encoding
 
     def __init__(self, path: Path):
         self.path = path
         self.channels: dict[int, _Channel] = {}
         self.stopped = "not read"
 
-    @staticmethod
-    def deserialize(typestore, raw: bytes, msgtype: str):
-        return typestore.deserialize_ros1(raw, msgtype)
+    def deserialize(self, typestore, raw: bytes, msgtype: str):
+        return getattr(typestore, self.DESERIALIZER)(raw, msgtype)
+
+    def _open(self) -> BinaryIO:
+        f = open(self.path, "rb")
+        if f.read(len(self.MAGIC)) != self.MAGIC:
+            f.close()
+            raise BagError(str(self.path), "", f"not {self.KIND}")
+        return f
+
+
+class _Ros1Scan(_FileScan):
+    """A ROS 1 bag read chunk by chunk from the start, up to its last complete chunk (the index is not needed)."""
+
+    MAGIC, KIND, DESERIALIZER = ROS1_MAGIC, "a ROS 1 bag (version 2.0)", "deserialize_ros1"
 
     def records(self) -> Iterator[tuple[_Channel, int, bytes]]:
         from rosbags.rosbag1.reader import Header, ReaderError, RecordType, decompressors, read_bytes, read_uint32
 
-        with open(self.path, "rb") as f:
-            if f.read(len(ROS1_MAGIC)) != ROS1_MAGIC:
-                raise BagError(str(self.path), "", "not a ROS 1 bag (version 2.0)")
+        with self._open() as f:
             chunks = 0
             while True:
                 try:
@@ -286,28 +305,21 @@ class _Ros1Scan:
             fields.get_string("message_definition"), "msg")
 
 
-class _McapScan:
+class _McapScan(_FileScan):
     """An MCAP file read record by record from the start, up to its last complete record (no summary needed)."""
 
+    MAGIC, KIND, DESERIALIZER = MCAP_MAGIC, "an MCAP file", "deserialize_cdr"
     OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_DATA_END = 0x03, 0x04, 0x05, 0x06, 0x0F
 
     def __init__(self, path: Path):
-        self.path = path
-        self.channels: dict[int, _Channel] = {}
+        super().__init__(path)
         self._schemas: dict[int, tuple[str, str, str]] = {}
-        self.stopped = "not read"
-
-    @staticmethod
-    def deserialize(typestore, raw: bytes, msgtype: str):
-        return typestore.deserialize_cdr(raw, msgtype)
 
     def records(self) -> Iterator[tuple[_Channel, int, bytes]]:
         # rosbags' chunk decompression (zstd, lz4, none) with its CRC check
         from rosbags.rosbag2.storage_mcap import decompress
 
-        with open(self.path, "rb") as f:
-            if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
-                raise BagError(str(self.path), "", "not an MCAP file")
+        with self._open() as f:
             records = 0
             while True:
                 head = f.read(9)
