@@ -20,6 +20,7 @@ import sys
 import time
 import traceback
 from collections import Counter
+from contextlib import closing
 from dataclasses import asdict
 from pathlib import Path
 
@@ -211,11 +212,13 @@ def _run_on_ray(specs, config, finished: _Finished, workers, trial_timeout_s, ra
 
     worlds = {path: load_world(path) for path in dict.fromkeys(s.world_path for s in specs)}
     jobs = [(spec, config, worlds[spec.world_path]) for spec in specs]
-    for outcome in run_tasks(trial_record, jobs, address=ray_address, max_in_flight=workers,
-                             timeout_s=trial_timeout_s, describe=lambda i: _trial_name(specs[i]),
-                             progress=lambda message: print(message, file=progress, flush=True)):
-        spec = specs[outcome.index]
-        finished.add(spec, outcome.result if outcome.error is None else error_record(spec, outcome.error))
+    # closing: an interrupt cancels the tasks in flight (and stops a local Ray) at once
+    with closing(run_tasks(trial_record, jobs, address=ray_address, max_in_flight=workers, timeout_s=trial_timeout_s,
+                           describe=lambda i: _trial_name(specs[i]),
+                           progress=lambda message: print(message, file=progress, flush=True))) as outcomes:
+        for outcome in outcomes:
+            spec = specs[outcome.index]
+            finished.add(spec, outcome.result if outcome.error is None else error_record(spec, outcome.error))
 
 
 def _trial_name(spec: TrialSpec) -> str:

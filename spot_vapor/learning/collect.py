@@ -19,6 +19,7 @@ import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -224,18 +225,20 @@ def collect(out_dir: str | Path, worlds: int, minutes: float, seed: int, config:
         from spot_vapor.atomic import atomic_file
         from spot_vapor.ray_engine import run_tasks
 
-        for outcome in run_tasks(collect_run_in_memory, [(i, seed, minutes, config) for i in todo],
-                                 address=ray_address, max_in_flight=workers,
-                                 describe=lambda k: f"run {todo[k]:04d}", progress=say):
-            i = todo[outcome.index]
-            if outcome.error is not None:
-                summaries[i] = failed(i, outcome.error)
-                continue
-            summary, data = outcome.result
-            with atomic_file(run_path(out_dir, i), "wb", fsync=True) as fh:
-                fh.write(data)
-            summaries[i] = dataclasses.replace(summary, path=str(run_path(out_dir, i)))
-            report(summaries[i])
+        # closing: an interrupt cancels the runs in flight (and stops a local Ray) at once
+        with closing(run_tasks(collect_run_in_memory, [(i, seed, minutes, config) for i in todo],
+                               address=ray_address, max_in_flight=workers, describe=lambda k: f"run {todo[k]:04d}",
+                               progress=say)) as outcomes:
+            for outcome in outcomes:
+                i = todo[outcome.index]
+                if outcome.error is not None:
+                    summaries[i] = failed(i, outcome.error)
+                    continue
+                summary, data = outcome.result
+                with atomic_file(run_path(out_dir, i), "wb", fsync=True) as fh:
+                    fh.write(data)
+                summaries[i] = dataclasses.replace(summary, path=str(run_path(out_dir, i)))
+                report(summaries[i])
     elif (workers or 1) <= 1:
         for i in todo:
             try:
