@@ -15,6 +15,7 @@ running longer than ``timeout_s`` is cancelled and reported as failed. Ray is im
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import sys
 import time
@@ -49,9 +50,15 @@ def add_engine_arguments(parser, job: str) -> None:
 
 
 def check_engine_flags(args) -> None:
-    """``--ray-address`` goes with ``--engine ray`` only."""
+    """Before any work: ``--ray-address`` goes with ``--engine ray`` only, and ``--engine ray`` needs Ray installed
+    (looked up, not imported)."""
     if getattr(args, "ray_address", None) and args.engine != "ray":
         raise ConfigError("--ray-address", "", "only with --engine ray")
+    if args.engine == "ray" and importlib.util.find_spec("ray") is None:
+        raise ConfigError("--engine", "ray", _NOT_INSTALLED)
+
+
+_NOT_INSTALLED = "Ray is not installed: pip install 'spot-vapor[cluster]'"
 
 
 def _import_ray(local: bool):
@@ -61,7 +68,7 @@ def _import_ray(local: bool):
     try:
         import ray
     except ImportError:
-        raise ConfigError("--engine", "ray", "Ray is not installed: pip install 'spot-vapor[cluster]'") from None
+        raise ConfigError("--engine", "ray", _NOT_INSTALLED) from None
     return ray
 
 
@@ -78,9 +85,10 @@ def ray_session(address: str | None) -> Iterator[Any]:
             ray.init(address="local", include_dashboard=False, _node_ip_address="127.0.0.1", num_gpus=0)
         else:
             ray.init(address=address)
-    except (ConnectionError, RuntimeError, ValueError) as exc:
+    except Exception as exc:  # noqa: BLE001 — Ray's start-up and connection failures are of many types
+        ray.shutdown()
         raise ConfigError("--ray-address" if address else "--engine", address or "ray",
-                          f"cannot start or reach Ray ({exc})") from None
+                          f"cannot start or reach Ray ({type(exc).__name__}: {_first_line(exc)})") from None
     try:
         yield ray
     finally:

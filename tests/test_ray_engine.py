@@ -39,8 +39,15 @@ def local_ray():
     from ray._private import ray_constants
 
     assert not ray_constants.ENABLE_RAY_CLUSTER, "Ray was imported before the loopback setting"
-    ray.init(address="local", num_cpus=2, num_gpus=0, include_dashboard=False, _node_ip_address="127.0.0.1",
-             log_to_driver=False)
+    for attempt in range(2):
+        try:
+            ray.init(address="local", num_cpus=2, num_gpus=0, include_dashboard=False, _node_ip_address="127.0.0.1",
+                     log_to_driver=False)
+            break
+        except Exception:   # Ray gives its raylet 30 s to register: on a loaded machine a second start may be needed
+            ray.shutdown()
+            if attempt:
+                raise
     assert ray.util.get_node_ip_address() == "127.0.0.1"
     # the test's own job functions reach the workers by value (this module is not importable there)
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -58,6 +65,18 @@ def test_the_default_engine_imports_no_ray():
             "import spot_vapor.evaluation.runner, spot_vapor.learning.collect; print('ray' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
+
+
+def test_the_ray_engine_without_ray_installed_is_an_error_naming_the_extra_before_any_work(monkeypatch, tmp_path,
+                                                                                          capsys):
+    import importlib.util
+
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ray" else find_spec(name, *a))
+    out = tmp_path / "eval"
+    assert main(["eval", "--methods", "goal", "--worlds", "open", "--engine", "ray", "--out", str(out)]) == 2
+    assert "error: --engine: ray: Ray is not installed: pip install 'spot-vapor[cluster]'" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_eval_on_ray_gives_the_local_engines_trials_in_the_same_file_and_resumes_across_engines(local_ray,
