@@ -100,7 +100,10 @@ def run_tasks(function: Callable, jobs: Sequence[tuple], *, address: str | None 
               describe: Callable[[int], str] = str, progress: Callable[[str], None] | None = None
               ) -> Iterator[TaskOutcome]:
     """Run ``function(*jobs[i])`` for every i as Ray tasks of one CPU, at most ``max_in_flight`` at a time (None: the
-    cluster's CPUs); yield each TaskOutcome as it finishes. ``describe(i)`` names job i in messages."""
+    cluster's CPUs); yield each TaskOutcome as it finishes. ``describe(i)`` names job i in messages. No jobs: no Ray
+    is started or reached."""
+    if not jobs:
+        return
     say = progress or (lambda message: None)
     with ray_session(address) as ray:
         from ray.exceptions import NodeDiedError, ObjectLostError, OutOfMemoryError, RayTaskError, WorkerCrashedError

@@ -179,6 +179,29 @@ def test_a_missing_topic_is_an_error_listing_the_bags_topics_and_nothing_is_writ
     assert "error: --topic: lidar=/x: unknown role 'lidar'" in capsys.readouterr().err
 
 
+def test_an_import_that_fails_midway_leaves_no_log_behind(drive, tmp_path, monkeypatch, capsys):
+    from spot_vapor.learning import ros_messages
+
+    _, run = drive
+    bag = write_bag(tmp_path / "bad.bag", Drive(run.states[:8], run.commands[:8], run.scans[:8]), "spot_ros")
+    decoded = []
+    cloud_points = ros_messages.cloud_points
+
+    def fourth_cloud_is_bad(msg):
+        decoded.append(msg)
+        if len(decoded) == 4:
+            raise ValueError("the point cloud has no z field (fields: x, y)")
+        return cloud_points(msg)
+
+    monkeypatch.setattr(ros_messages, "cloud_points", fourth_cloud_is_bad)
+    out = tmp_path / "logs"
+    assert main(["import-bag", str(bag), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    last = err.splitlines()[-1]
+    assert last.startswith(f"error: {bag}: /velodyne_points at ") and "the point cloud has no z field" in last
+    assert list(out.iterdir()) == []          # neither the log nor its temp file
+
+
 def test_a_cloud_without_intensity_gives_nan_intensity_and_the_warning(drive, tmp_path):
     from spot_vapor.learning.bag_import import ImportOptions, import_bags
     from spot_vapor.perception.costmaps import IntensityMissingWarning
