@@ -44,7 +44,7 @@ def local_ray():
             ray.init(address="local", num_cpus=2, num_gpus=0, include_dashboard=False, _node_ip_address="127.0.0.1",
                      log_to_driver=False)
             break
-        except Exception:   # Ray gives its raylet 30 s to register: on a loaded machine a second start may be needed
+        except Exception:   # the raylet gives its agents 15 s to start: on a loaded machine a second try may do
             ray.shutdown()
             if attempt:
                 raise
