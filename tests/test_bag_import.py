@@ -1,6 +1,6 @@
 """`spot-vapor import-bag`: bags of a short `spot-vapor collect` run, written with rosbags in each format (ROS 1,
 ROS 2 sqlite3, ROS 2 MCAP), import into raw logs with the original log's records and maps; `dataset` and `train`
-take them; cut bags, missing topics and clouds without intensity."""
+take them; cut bags, missing topics, a failed import, clouds without intensity."""
 
 import json
 import math
