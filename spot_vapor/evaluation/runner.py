@@ -193,11 +193,13 @@ class _Finished:
               f"{spec.world_name} #{spec.trial}: {record['outcome']}  ({status})", file=self.progress, flush=True)
 
 
-def run_trials(specs: list[TrialSpec], config, results: ResultsFile, workers: int | None, progress=sys.stderr,
+def run_trials(specs: list[TrialSpec], config, results: ResultsFile, workers: int | None, progress=None,
                trial_timeout_s: float = 1800.0, engine: str = "processes", ray_address: str | None = None
                ) -> list[dict]:
     """Run ``specs`` with the engine, at most ``workers`` at a time (None: the cores there are; for Ray the
-    cluster's CPUs); append each record to ``results`` as it finishes; return the new records in finish order."""
+    cluster's CPUs); append each record to ``results`` as it finishes; return the new records in finish order.
+    Progress lines go to ``progress`` (None: sys.stderr as it is at the call, not as it was at import)."""
+    progress = sys.stderr if progress is None else progress
     finished = _Finished(specs, results, progress)
     if engine == "ray":
         _run_on_ray(specs, config, finished, workers, trial_timeout_s, ray_address, progress)
