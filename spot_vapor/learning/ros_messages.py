@@ -148,11 +148,6 @@ def tf_edges(msg) -> list[tuple[str, str, int, np.ndarray]]:
     return edges
 
 
-def cloud_fields(msg) -> list[str]:
-    """The field names of a sensor_msgs/PointCloud2."""
-    return [f.name for f in msg.fields]
-
-
 def cloud_points(msg) -> np.ndarray:
     """(N, 4) float32 x, y, z (m, the cloud's own frame) and intensity of a sensor_msgs/PointCloud2; intensity NaN
     when the cloud has no ``intensity`` field. Raises ValueError for a cloud without x, y, z or shorter than its
