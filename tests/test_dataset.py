@@ -51,9 +51,11 @@ def _write_log(path, ticks=600, contact=(), source="sim", commands=True, footer=
 @pytest.fixture()
 def config():
     # One-tick transitions: the hand checks below compare each transition with the reward functions at one tick;
-    # test_k_tick_transitions_are_sums_of_one_tick_transitions covers the default k.
+    # test_k_tick_transitions_are_sums_of_one_tick_transitions covers the default k. Driven transitions only: the
+    # standing-still ones have tests of their own.
     return load_config(overrides={"learning.dataset.episodes_per_run": 12, "perception.map_size": N,
-                                  "learning.dataset.ticks_per_transition": 1})
+                                  "learning.dataset.ticks_per_transition": 1,
+                                  "learning.dataset.standing_fraction": 0.0})
 
 
 def _build(tmp_path, config, seed=0, name="ds.npz", **log_kw):
@@ -152,7 +154,8 @@ def test_k_tick_transitions_are_sums_of_one_tick_transitions(tmp_path, config):
     contact = set(range(300, 306))
     one, _ = _build(tmp_path, config, name="k1.npz", contact=contact)
     multi, _ = _build(tmp_path, load_config(overrides={"learning.dataset.episodes_per_run": 12,
-                                                       "perception.map_size": N}), name="k5.npz")
+                                                       "perception.map_size": N,
+                                                       "learning.dataset.standing_fraction": 0.0}), name="k5.npz")
     assert load_config().learning.dataset.ticks_per_transition == k
     a1, a5 = one.arrays, multi.arrays
     np.testing.assert_array_equal(a1["tick"], a5["tick"])          # a transition starts at every tick
@@ -357,3 +360,46 @@ def test_mirrored_transitions_are_the_left_right_reflection(tmp_path, config):
     b2 = ds.sample(64, np.random.default_rng(3), mirror=True)
     torch.testing.assert_close(b1.maps, b2.maps)
     assert not torch.equal(b1.maps, ds.sample(64, np.random.default_rng(3)).maps)
+
+
+def test_standing_still_transitions_stay_put_cost_their_ticks_and_leave_the_driven_ones_alone(tmp_path):
+    """Holding zero velocity for 0.5 s: s' = s, a = 0, the reward of k ticks where s is (no progress, the standing
+    current), never terminal; about standing_fraction of each episode's transitions; the driven transitions are the
+    same as without them."""
+    k, share = 5, 0.2
+    overrides = {"learning.dataset.episodes_per_run": 12, "perception.map_size": N}
+    plain, _ = _build(tmp_path, load_config(overrides={**overrides, "learning.dataset.standing_fraction": 0.0}),
+                      name="plain.npz")
+    cfg = load_config(overrides={**overrides, "learning.dataset.standing_fraction": share})
+    ds, summary = _build(tmp_path, cfg, name="standing.npz")
+    a, p = ds.arrays, plain.arrays
+    standing = a["tick"] == a["next_tick"]
+    assert summary["standing_transitions"] == standing.sum() > 0
+    for name in p:
+        if name in ("tick", "next_tick", "goal", "next_goal", "d_tot", "action", "reward", "done", "episode"):
+            np.testing.assert_array_equal(a[name][~standing], p[name], err_msg=name)
+    for ep in np.unique(a["episode"]):
+        driven = np.sum((a["episode"] == ep) & ~standing)
+        assert np.sum((a["episode"] == ep) & standing) == round(share * driven)
+    np.testing.assert_array_equal(a["action"][standing], 0.0)
+    np.testing.assert_array_equal(a["goal"][standing], a["next_goal"][standing])
+    assert not a["done"][standing].any()
+    rc = cfg.learning.rewards
+    ticks = a["tick"][standing]
+    one, _ = total_reward(np.linalg.norm(a["goal"][standing], axis=1), a["d_tot"][standing],
+                          (ticks % 50 / 5).astype(np.float16)[:, None, None] * np.ones((1, N, N)),
+                          np.full(len(ticks), cfg.sim.power.idle_current_a), np.zeros(len(ticks), bool),
+                          neighbourhood_masks(N, 0.25, rc.veg_radii_m), rc,
+                          d_prev=np.linalg.norm(a["goal"][standing], axis=1))
+    np.testing.assert_allclose(a["reward"][standing], k * one, rtol=1e-4, atol=1e-4)
+    np.testing.assert_array_equal(a["reward_terms"][standing][:, 3], 0.0)       # no progress
+    batch = ds.batch(np.flatnonzero(standing)[:8])
+    torch.testing.assert_close(batch.maps, batch.next_maps)
+    torch.testing.assert_close(batch.prop, batch.next_prop)
+
+
+def test_standing_fraction_outside_zero_to_one_is_named():
+    from spot_vapor.config import ConfigError
+
+    with pytest.raises(ConfigError, match="standing_fraction"):
+        load_config(overrides={"learning.dataset.standing_fraction": 1.5})

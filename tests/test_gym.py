@@ -101,7 +101,8 @@ def test_steps_are_the_datasets_transitions_of_the_same_driving(tmp_path):
     """Drive a fixed sequence, log its ticks, and put the goal where the drive ended: stepping the same sequence
     towards that goal gives, step for step, the rewards, reward terms, actions and terminal of the transitions
     `spot-vapor dataset` builds from that log (its episode from the first tick to the goal, every k-th transition)."""
-    config = load_config(overrides={"learning.dataset.goal_min_m": 1.0, "learning.dataset.episodes_per_run": 1})
+    config = load_config(overrides={"learning.dataset.goal_min_m": 1.0, "learning.dataset.episodes_per_run": 1,
+                                    "learning.dataset.standing_fraction": 0.0})      # driven transitions only
     k = config.learning.dataset.ticks_per_transition
     actions = [(0.5, 0.0, 0.2)] * 4 + [(0.6, 0.2, 0.0)] * 4 + [(0.4, 0.0, -0.3)] * 4
     world = load_env_world("test-grass")          # grass: the vegetation term is not zero

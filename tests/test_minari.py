@@ -58,8 +58,11 @@ def test_the_minari_dataset_holds_the_npz_episodes_as_spot_vapor_steps(built):
     npz = OfflineDataset.load(npz_path)
     data = minari.load_dataset(NAME)
     k = npz.meta["dataset_config"]["ticks_per_transition"]
+    standing = npz.arrays["tick"] == npz.arrays["next_tick"]
+    assert standing.any()
+    # k chains per driven episode, and each standing-still transition an episode of one step, truncated
     assert data.total_episodes == summary["minari_episodes"] == sum(
-        min(k, n) for n in np.bincount(npz.arrays["episode"]))
+        min(k, n) for n in np.bincount(npz.arrays["episode"][~standing])) + standing.sum()
     assert data.total_steps == len(npz) == summary["transitions"]
     assert data.spec.env_spec.id == "SpotVapor-v0" and data.spec.env_spec.kwargs["setting"] == "local"
     episode = data[0]
@@ -77,6 +80,10 @@ def test_the_minari_dataset_holds_the_npz_episodes_as_spot_vapor_steps(built):
     env = data.recover_environment()
     assert env.observation_space["maps"].shape[-1] == 16 and env.action_space.contains(episode.actions[0])
     env.close()
+    alone = data[data.total_episodes - 1]
+    row = alone.infos["transition"][1:]
+    assert standing[row].all() and len(row) == 1 and alone.truncations[-1] and not alone.terminations.any()
+    np.testing.assert_array_equal(alone.observations["maps"][0], alone.observations["maps"][1])
 
 
 def test_round_trip_gives_the_npz_training_batches(built):

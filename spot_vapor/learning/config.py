@@ -359,6 +359,9 @@ class DatasetConfig:
     action_scale: tuple[float, float, float] | None = None
     # Bad or truncated logs: "skip" (warn, count, list them in the summary and meta) or "error" (stop, name the file).
     on_bad_log: str = "skip"
+    # Standing-still transitions (s' = s, a = 0) added per driven transition, at ticks drawn uniformly from each
+    # episode: so the critic learns what holding still is worth instead of extrapolating it (0 = none).
+    standing_fraction: float = 0.05
 
     def validate(self):
         problems = at_least(self, 1, "episodes_per_run")
@@ -367,6 +370,8 @@ class DatasetConfig:
         problems += at_least(self, 2, "max_episode_ticks") + at_least(self, 1, "ticks_per_transition")
         if self.action_scale is not None and not all(s > 0 for s in self.action_scale):
             problems.append(("action_scale", "must be > 0"))
+        if not 0.0 <= self.standing_fraction <= 1.0:
+            problems.append(("standing_fraction", "must be in [0, 1]"))
         if self.on_bad_log not in ("skip", "error"):
             problems.append(("on_bad_log", "expected 'skip' or 'error'"))
         return problems

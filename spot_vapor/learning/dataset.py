@@ -12,6 +12,12 @@ at 10 Hz), a transition starts at every tick t of the episode and spans t -> t' 
     r  = sum over ticks t+1 .. t' of eq. 7 + progress shaping at that tick (learning/rewards.py), minus
          collision_penalty on a collision terminal
     s' = the same at t';  done = reached or collision at t'.
+Standing still: a share ``standing_fraction`` of each episode's ticks also gets the transition of holding zero
+velocity there for the k ticks: s' = s (the robot stays where it is and sees what it saw), a = 0, r = k x the tick's
+eq. 7 with no progress and the simulator's standing current, never done. Driven logs almost never stand (0.2 % of the
+operator data's actions are near zero), so without these Q(s, 0) is extrapolated, and a critic that overrates it
+makes the robot freeze in front of obstacles. They follow each run's driven transitions and are the rows with
+next_tick == tick.
 The discount learning.gamma applies per transition. k = 1 gives one-tick transitions.
 
 Storage: maps and S_p are stored once per TICK (never per episode): ``intensity``, ``height`` (T, n, n) float16 in
@@ -343,9 +349,32 @@ def _stability_per_tick(log, model, window: int, min_samples: int) -> np.ndarray
     return out
 
 
+def _standing_transitions(ticks: np.ndarray, goal_body: np.ndarray, d_g: np.ndarray, d_tot: float,
+                          intensity_maps: np.ndarray, standing_current_a: float, masks: np.ndarray, rcfg, k: int,
+                          episode: int) -> dict[str, np.ndarray]:
+    """Standing-still transitions at ``ticks`` (m,) of one episode: s' = s, a = 0, and the reward of k ticks spent
+    where s is: eq. 8 at the goal distance d_g (m,), eq. 9 on the tick's own intensity map, eq. 10 at the standing
+    current, no progress, never terminal (the episode's ticks are all before its terminal one)."""
+    from spot_vapor.learning.rewards import total_reward
+
+    m = len(ticks)
+    r, terms = total_reward(d_g, np.full(m, d_tot), intensity_maps[ticks], np.full(m, standing_current_a),
+                            np.zeros(m, bool), masks, rcfg, d_prev=d_g)
+    return {"tick": ticks, "next_tick": ticks, "goal": goal_body.astype(np.float32),
+            "next_goal": goal_body.astype(np.float32), "d_tot": np.full(m, d_tot, np.float32),
+            "action": np.zeros((m, 3), np.float32), "reward": (k * r).astype(np.float32),
+            "done": np.zeros(m, bool), "reward_terms": (k * terms).astype(np.float32),
+            "episode": np.full(m, episode, np.int64)}
+
+
 def episodes_from_log(log, rng: np.random.Generator, dcfg, rcfg, action_scale: np.ndarray, model, window: int,
-                      min_samples: int) -> RunArrays:
-    """Goal-relabelled episodes of one log (see the module docstring). Tick indices are local to the log."""
+                      min_samples: int, standing_rng: np.random.Generator | None = None,
+                      standing_current_a: float = 0.0) -> RunArrays:
+    """Goal-relabelled episodes of one log (see the module docstring). Tick indices are local to the log.
+    ``standing_rng`` draws the ticks of the standing-still transitions (DatasetConfig.standing_fraction), apart from
+    ``rng`` so that the driven transitions do not depend on them; ``standing_current_a`` is their eq. 10 current."""
+    if standing_rng is None:
+        standing_rng = np.random.default_rng(0)
     from spot_vapor.learning.rewards import neighbourhood_masks, total_reward
     from spot_vapor.perception.costmaps import world_to_body
 
@@ -416,6 +445,11 @@ def episodes_from_log(log, rng: np.random.Generator, dcfg, rcfg, action_scale: n
                       "next_goal": goal_next.astype(np.float32), "d_tot": np.full(len(cur), d_tot, np.float32),
                       "action": action, "reward": reward, "done": done, "reward_terms": terms,
                       "episode": np.full(len(cur), episodes, np.int64)})
+        n_stand = int(round(dcfg.standing_fraction * len(cur)))
+        if n_stand:
+            rows = np.sort(standing_rng.choice(len(cur), size=min(n_stand, len(cur)), replace=False))
+            parts.append(_standing_transitions(cur[rows], goal_body[rows], d_span[rows], d_tot, t["intensity_map"],
+                                               standing_current_a, masks, rcfg, k, episodes))
         episodes += 1
         if collided[end]:
             collisions += 1
@@ -520,7 +554,8 @@ def assemble_dataset(log_paths: list[Path], config, seed: int, progress=None,
             continue
         rng = np.random.default_rng([int(seed), run_index, 0xDA7A])
         run = episodes_from_log(log, rng, dcfg, rcfg, action_scale, model, pcfg.stability_window,
-                                pcfg.stability_min_samples)
+                                pcfg.stability_min_samples, np.random.default_rng([int(seed), run_index, 0x57A4D]),
+                                config.sim.power.idle_current_a)
         runs.append(run)
         sources.append({"path": str(path), "world": log.header.get("world"), "source": log.header.get("source"),
                         "ticks": len(log), "episodes": run.episodes, "transitions": len(run.transitions["tick"])})
@@ -562,6 +597,7 @@ def assemble_dataset(log_paths: list[Path], config, seed: int, progress=None,
         "ticks": int(offsets[-1]), "episodes": episode_offset, "transitions": n_trans,
         "terminal_reached": sum(r.reached for r in runs), "terminal_collision": sum(r.collisions for r in runs),
         "transitions_with_measured_action": sum(r.measured_actions for r in runs),
+        "standing_transitions": int(np.sum(arrays["tick"] == arrays["next_tick"])),
         "reward": _stats(arrays["reward"]),
         "reward_terms": {name: _stats(terms[:, k]) for k, name in enumerate(TERM_NAMES)},
         "episode_length": _stats(np.bincount(arrays["episode"]).astype(np.float64)),

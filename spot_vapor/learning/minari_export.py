@@ -5,7 +5,8 @@ every tick of their episode (k = ticks_per_transition), so consecutive transitio
 steps holds them all. Each goal-conditioned episode of the dataset becomes the chains of transitions that follow one
 another (s' of one is s of the next): one Minari episode per tick offset within the first k ticks, min(k, length)
 of them, together holding each of the episode's transitions exactly once, each ending in the episode's terminal
-(goal reached or collision: ``terminations``; ``truncations`` are all false). A step is one SpotVapor-v0 step:
+(goal reached or collision: ``terminations``). Each standing-still transition (s' = s, a = 0; learning/dataset.py)
+is a Minari episode of one step, truncated. A step is one SpotVapor-v0 step:
 
     observations  maps (3, n, n) float32 [intensity, height, goal map of the episode's goal and d_tot, made by
                   perception's goal_maps], stability (2,) S_p, goal (2,) body frame (m), velocity (3,) measured
@@ -84,9 +85,13 @@ def datasets_root() -> Path:
 
 def transition_chains(dataset: OfflineDataset) -> list[np.ndarray]:
     """The dataset's transitions as chains that follow one another (next_tick of one is tick of the next, same
-    episode), each ending in a terminal: a list of row-index arrays, in episode order, then tick order."""
+    episode), each ending in a terminal: a list of row-index arrays, in episode order, then tick order. Then each
+    standing-still transition (next_tick == tick: not a step of the drive) as a chain of its own."""
     a = dataset.arrays
     order = np.lexsort((a["tick"], a["episode"]))
+    standing = a["next_tick"][order] == a["tick"][order]
+    alone = [order[standing][i:i + 1] for i in range(int(standing.sum()))]
+    order = order[~standing]
     chains = []
     bounds = np.flatnonzero(np.diff(a["episode"][order])) + 1
     for rows in np.split(order, bounds):
@@ -101,7 +106,7 @@ def transition_chains(dataset: OfflineDataset) -> list[np.ndarray]:
                                        f"{int(a['episode'][first])} is followed by none and is not terminal")
                 chain.append(following)
             chains.append(np.asarray(chain, dtype=np.int64))
-    return chains
+    return chains + alone
 
 
 def action_scale(meta: dict) -> np.ndarray:
@@ -128,7 +133,7 @@ def episode_buffer(dataset: OfflineDataset, rows: np.ndarray):
     return EpisodeBuffer(observations=observations,
                          actions=a["action"][rows].astype(np.float64) * action_scale(dataset.meta),
                          rewards=a["reward"][rows], terminations=a["done"][rows],
-                         truncations=np.zeros(len(rows), dtype=bool), infos=infos)
+                         truncations=(np.arange(len(rows)) == len(rows) - 1) & ~a["done"][rows[-1]], infos=infos)
 
 
 @contextmanager
