@@ -1,7 +1,7 @@
 # spot-vapor default configuration. Every key is optional; missing keys take the documented defaults
 # of the dataclasses in spot_vapor/*/config.py. Unknown keys are errors.
 seed: 0
-sim:                            # docs/simulator.md; all keys in spot_vapor/sim/config.py
+sim:                            # docs/simulator.md; all keys in spot_vapor/config/sim.py
   physics_hz: 240               # >= 240; the locomotion controller runs at 120 Hz
   locomotion:                   # Spot's mobility-command limits
     max_vx: 1.0
@@ -102,7 +102,7 @@ control:                        # docs/control.md
 learning:
   gamma: 0.97                   # per transition (0.5 s: dataset.ticks_per_transition ticks)
   batch_size: 256
-  # Networks after Fig. 4 (conv trunk fixed, see spot_vapor/learning/networks.py); docs/learning.md.
+  # Networks after Fig. 4 (conv trunk fixed, see spot_vapor/models/networks.py); docs/learning.md.
   network:
     proprio_hidden: [64, 128]    # S_p branch 2 -> 64 -> 128
     action_hidden: [64, 64]      # critic action branch
@@ -134,7 +134,7 @@ learning:
     command_duration_s: 0.5      # Spot-style expiring command
     flush_interval_s: 1.0        # raw log flushed about once per second of log time
     driver: wander               # wander (random teleoperator) | operator (skilled, plans through the world)
-    operator:                    # `--driver operator` (learning/operator.py, docs/data.md)
+    operator:                    # `--driver operator` (collection/operator.py, docs/data.md)
       clearance_m: 0.6           # solids grown by this on the 0.2 m cost grid
       bush_cost: 12.0            # extra cost per metre over open ground (1)
       vine_cost: 4.0

@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     from spot_vapor.config import ConfigError
-    from spot_vapor.driver.types import BackendError
+    from spot_vapor.core.types import BackendError
 
     try:
         check_finite_numbers(args)

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from spot_vapor.driver.types import JOINT_NAMES
-from spot_vapor.learning.ros_messages import SPOT_ROS_JOINT_NAMES
+from spot_vapor.core.types import JOINT_NAMES
+from spot_vapor.datasets.ros_messages import SPOT_ROS_JOINT_NAMES
 
 MOUNT_Z_M = 0.2
 NS = 1_000_000_000

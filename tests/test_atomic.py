@@ -2,7 +2,7 @@
 
 import pytest
 
-from spot_vapor.atomic import atomic_file, write_text_atomic
+from spot_vapor.core.atomic import atomic_file, write_text_atomic
 
 
 def test_failed_write_keeps_the_old_file(tmp_path):
@@ -28,8 +28,8 @@ def test_the_temp_files_of_killed_writes_are_removed_at_the_next_write(tmp_path)
     import os
     import time
 
-    from spot_vapor.atomic import STALE_TEMP_S
-    from spot_vapor.learning.checkpoint import atomic_torch_save
+    from spot_vapor.core.atomic import STALE_TEMP_S
+    from spot_vapor.models.checkpoint import atomic_torch_save
 
     old = time.time() - STALE_TEMP_S - 5
     names = {".checkpoint.pt.k1ll3d.tmp": old, ".checkpoint.pt.0ld.tmp": old, ".checkpoint.pt.n0w.tmp": None,
@@ -44,7 +44,7 @@ def test_the_temp_files_of_killed_writes_are_removed_at_the_next_write(tmp_path)
 
 
 def test_open_append_cuts_a_torn_last_line(tmp_path):
-    from spot_vapor.atomic import open_append
+    from spot_vapor.core.atomic import open_append
 
     path = tmp_path / "rows.jsonl"
     for text, kept in (('{"a": 1}\n{"a": 2', '{"a": 1}\n'), ('{"a": 1}\n', '{"a": 1}\n'), ('{"a', ''),

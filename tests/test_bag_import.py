@@ -12,8 +12,8 @@ from rosbag_writer import MOUNT_Z_M, Drive, write_bag
 
 from spot_vapor.cli import main
 from spot_vapor.config import load_config
-from spot_vapor.learning.collect import collect, run_path
-from spot_vapor.learning.rawlog import read_rawlog
+from spot_vapor.collection.collect import collect, run_path
+from spot_vapor.datasets.rawlog import read_rawlog
 
 MINUTES = 0.04      # 2.4 sim s, 24 ticks
 # Short episodes, so that 2.4 s of driving holds goals; a tiny network, so that one update is quick.
@@ -65,7 +65,7 @@ def bags(drive, tmp_path_factory):
 
 
 def _import(bag, out, flags=()):
-    from spot_vapor.learning.bag_import import log_name
+    from spot_vapor.datasets.bag_import import log_name
 
     code = main(["import-bag", str(bag), "--out", str(out), *flags])
     return code, read_rawlog(out / log_name(bag)) if code == 0 else None
@@ -118,7 +118,7 @@ def test_a_bag_of_simulated_driving_imports_with_the_logs_maps_builds_a_dataset_
     config.write_text(TINY)
     assert main(["dataset", "--logs", str(tmp_path / "logs"), "--out", str(tmp_path / "ds.npz"),
                  "--config", str(config)]) == 0
-    from spot_vapor.learning.dataset import OfflineDataset
+    from spot_vapor.datasets.dataset import OfflineDataset
 
     dataset = OfflineDataset.load(tmp_path / "ds.npz")
     assert len(dataset) > 0
@@ -180,7 +180,7 @@ def test_a_missing_topic_is_an_error_listing_the_bags_topics_and_nothing_is_writ
 
 
 def test_an_import_that_fails_midway_leaves_no_log_behind(drive, tmp_path, monkeypatch, capsys):
-    from spot_vapor.learning import ros_messages
+    from spot_vapor.datasets import ros_messages
 
     _, run = drive
     bag = write_bag(tmp_path / "bad.bag", Drive(run.states[:8], run.commands[:8], run.scans[:8]), "spot_ros")
@@ -203,7 +203,7 @@ def test_an_import_that_fails_midway_leaves_no_log_behind(drive, tmp_path, monke
 
 
 def test_a_cloud_without_intensity_gives_nan_intensity_and_the_warning(drive, tmp_path):
-    from spot_vapor.learning.bag_import import ImportOptions, import_bags
+    from spot_vapor.datasets.bag_import import ImportOptions, import_bags
     from spot_vapor.perception.costmaps import IntensityMissingWarning
 
     _, run = drive
@@ -219,7 +219,7 @@ def test_a_cloud_without_intensity_gives_nan_intensity_and_the_warning(drive, tm
 
 
 def test_joint_names_in_the_sdks_and_spot_ross_forms_give_the_sdk_order():
-    from spot_vapor.learning.ros_messages import joint_order, sdk_joint_name
+    from spot_vapor.datasets.ros_messages import joint_order, sdk_joint_name
 
     assert sdk_joint_name("fl.hx") == "fl.hx" and sdk_joint_name("rear_right_knee") == "hr.kn"
     assert sdk_joint_name("spot/front_left_hip_y") == "fl.hy" and sdk_joint_name("/opal/hl.kn") == "hl.kn"
@@ -229,8 +229,8 @@ def test_joint_names_in_the_sdks_and_spot_ross_forms_give_the_sdk_order():
 
 
 def test_the_transform_tree_chains_static_and_dynamic_transforms():
-    from spot_vapor.learning.bag_import import TransformTree
-    from spot_vapor.learning.ros_messages import euler_pose_matrix
+    from spot_vapor.datasets.bag_import import TransformTree
+    from spot_vapor.datasets.ros_messages import euler_pose_matrix
 
     tree = TransformTree()
     # the LiDAR 0.3 m ahead of the body centre, turned 90 degrees to the left, on a mast 0.1 m high

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from spot_vapor.config import load_config
-from spot_vapor.control.config import VelocityLimits
-from spot_vapor.driver.types import RobotState
-from spot_vapor.learning.collect import collect, run_path
-from spot_vapor.learning.config import WanderConfig
-from spot_vapor.learning.rawlog import is_complete, read_rawlog
-from spot_vapor.learning.wander import Wanderer
+from spot_vapor.config.control import VelocityLimits
+from spot_vapor.core.types import RobotState
+from spot_vapor.collection.collect import collect, run_path
+from spot_vapor.config.learning import WanderConfig
+from spot_vapor.datasets.rawlog import is_complete, read_rawlog
+from spot_vapor.collection.wander import Wanderer
 
 MINUTES = 0.05   # 3 s of sim time, 30 ticks
 
@@ -114,7 +114,7 @@ def test_wanderer_is_deterministic_under_seed():
 
 
 def test_a_failing_run_is_reported_and_the_others_go_on(collected, tmp_path, monkeypatch):
-    import spot_vapor.learning.collect as collect_module
+    import spot_vapor.collection.collect as collect_module
 
     real = collect_module.collect_run
 
@@ -135,8 +135,8 @@ def test_a_failing_run_is_reported_and_the_others_go_on(collected, tmp_path, mon
 # ------------------------------------------------------------------------------------------------ the operator
 
 def test_operator_cost_grid_blocks_trees_and_prices_vegetation():
-    from spot_vapor.learning.config import OperatorConfig
-    from spot_vapor.learning.operator import CostGrid
+    from spot_vapor.config.learning import OperatorConfig
+    from spot_vapor.collection.operator import CostGrid
     from spot_vapor.sim.world import expand_world, load_world
 
     cfg = OperatorConfig()
@@ -156,7 +156,7 @@ def test_operator_threads_the_gaps_of_scenario1_without_touching_a_tree():
     """Without its noise, the skilled operator drives through all three barriers of scenario 1 (the real simulator)."""
     from spot_vapor.config import Config, from_dict
     from spot_vapor.driver.sim_backend import SimBackend
-    from spot_vapor.learning.operator import Operator
+    from spot_vapor.collection.operator import Operator
     from spot_vapor.sim.world import expand_world, load_world
 
     config = from_dict(Config, {"learning": {"collect": {"operator": {"noise_sigma": [0, 0, 0],
@@ -182,8 +182,8 @@ def test_operator_threads_the_gaps_of_scenario1_without_touching_a_tree():
 
 def test_operator_stays_in_limits_is_deterministic_and_replays_collections_made_before_near_misses():
     """Near misses off (the default) draw no random numbers, so the operator's earlier collections replay exactly."""
-    from spot_vapor.learning.config import OperatorConfig
-    from spot_vapor.learning.operator import Operator
+    from spot_vapor.config.learning import OperatorConfig
+    from spot_vapor.collection.operator import Operator
     from spot_vapor.sim.world import expand_world, load_world
 
     world = load_world("scenario2")
@@ -219,7 +219,7 @@ def _near_miss_drive(contact_fraction: float, seconds: float = 8.0):
     (closest front-to-surface gap reached, solid touched?, near misses started)."""
     from spot_vapor.config import Config, from_dict
     from spot_vapor.driver.sim_backend import SimBackend
-    from spot_vapor.learning.operator import FRONT_REACH_M, Operator
+    from spot_vapor.collection.operator import FRONT_REACH_M, Operator
     from spot_vapor.sim.world import expand_world, load_world
 
     config = from_dict(Config, {"learning": {"collect": {"operator": {
@@ -254,7 +254,7 @@ def test_operator_near_misses_sometimes_touch_the_trunk():
 
 def test_collect_near_misses_need_the_operator_and_a_sane_swerve(tmp_path, capsys):
     from spot_vapor.cli import main
-    from spot_vapor.learning.config import OperatorConfig
+    from spot_vapor.config.learning import OperatorConfig
 
     assert main(["collect", "--worlds", "1", "--minutes", "0.1", "--out", str(tmp_path / "w"),
                  "--near-misses", "0.5"]) == 2

@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import pytest
 
 from spot_vapor.config import ConfigError, load_config
-from spot_vapor.validation import at_least, non_negative, positive, within
+from spot_vapor.core.validation import at_least, non_negative, positive, within
 
 
 def test_default_config_loads():
@@ -67,7 +67,7 @@ def test_a_binary_or_non_utf8_file_is_an_error_naming_it(tmp_path):
             load_config(bad)
 
 
-# --- spot_vapor/validation.py: the rules the config dataclasses' validate() methods are written with ---
+# --- spot_vapor/core/validation.py: the rules the config dataclasses' validate() methods are written with ---
 
 
 def test_positive_rejects_zero_and_below():
@@ -159,7 +159,7 @@ def test_helpers_skip_unset_fields_and_reject_nan():
 
 
 def test_check_flags_names_the_flag_and_the_value():
-    from spot_vapor.validation import check_flags, seeds
+    from spot_vapor.core.validation import check_flags, seeds
 
     args = SimpleNamespace(time_limit=-3.0, seed=None, workers=0)
     check_flags(args, seeds(args, "seed"))

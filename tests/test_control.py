@@ -19,7 +19,7 @@ from spot_vapor.control.arcs import rollout
 from spot_vapor.control.scorers.dwa import DwaScorer
 from spot_vapor.control.telemetry import read_run_log
 from spot_vapor.control.window import Planner
-from spot_vapor.driver.types import NUM_JOINTS, BackendError, RobotState, Scan
+from spot_vapor.core.types import NUM_JOINTS, BackendError, RobotState, Scan
 from spot_vapor.perception.observation import Observation
 
 N, BETA = 40, 0.25

@@ -8,11 +8,11 @@ import pytest
 import torch
 
 from spot_vapor.config import load_config, to_dict
-from spot_vapor.driver.types import RobotState
-from spot_vapor.learning.dataset import (DatasetBuildWarning, DatasetError, OfflineDataset, build_dataset,
+from spot_vapor.core.types import RobotState
+from spot_vapor.datasets.dataset import (DatasetBuildWarning, DatasetError, OfflineDataset, build_dataset,
                                          default_action_scale)
-from spot_vapor.learning.rawlog import LogTick, RawLogWriter
-from spot_vapor.learning.rewards import neighbourhood_masks, total_reward
+from spot_vapor.datasets.rawlog import LogTick, RawLogWriter
+from spot_vapor.datasets.rewards import neighbourhood_masks, total_reward
 from spot_vapor.perception.costmaps import goal_maps
 
 N = 16

@@ -37,8 +37,8 @@ from bosdyn.client.time_sync import TimeSyncClient
 from bosdyn.util import seconds_to_duration
 from PIL import Image as PilImage
 
-from spot_vapor.sim.emulator.server import EmulatorOptions, EmulatorServer
-from spot_vapor.sim.emulator.standin import KinematicStandIn
+from spot_vapor.emulator.server import EmulatorOptions, EmulatorServer
+from spot_vapor.emulator.standin import KinematicStandIn
 
 
 @pytest.fixture
@@ -430,8 +430,8 @@ def test_body_offsets_beyond_the_limits_are_rejected_and_stance_and_self_right_a
 def test_images_from_every_source_come_from_the_render_process(emulator):
     """Every source, visual (JPEG and RAW) and depth, rendered by the RenderWorker as `emulate` runs it: the depth
     at a camera's centre is the ground along its optical axis; each shot carries the camera frame and intrinsics."""
-    from spot_vapor.sim.emulator.renderer import RenderWorker
-    from spot_vapor.sim.emulator.services.image import CAMERAS
+    from spot_vapor.emulator.renderer import RenderWorker
+    from spot_vapor.emulator.services.image import CAMERAS
 
     sim, config = physics()
     server = emulator(sim=sim, locomotion=config.sim.locomotion, image_size=(160, 120),

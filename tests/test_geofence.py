@@ -9,7 +9,7 @@ import pytest
 
 from spot_vapor.config import Config, ConfigError, from_dict
 from spot_vapor.control.window import Planner
-from spot_vapor.perception.config import MemoryConfig, RobotBoxConfig
+from spot_vapor.config.perception import MemoryConfig, RobotBoxConfig
 from spot_vapor.perception.geofence import GEOFENCE_FORMAT, Geofence, load_geofence
 from spot_vapor.perception.memory import TerrainMemory
 from spot_vapor.perception.observation import Observation

@@ -16,14 +16,16 @@ import pytest
 import torch
 
 from spot_vapor.config import ConfigError
-from spot_vapor.learning import cbam_fused, cbam_inference, phase_split
-from spot_vapor.learning.checkpoint import CheckpointError, load_checkpoint
-from spot_vapor.learning.config import LearningConfig, NetworkConfig, TrainConfig
-from spot_vapor.learning.dataset import DATASET_FORMAT, Batch, OfflineDataset, save_dataset
-from spot_vapor.learning.model_file import load_model_file
-from spot_vapor.learning.networks import CBAM, SPLIT_MIN_BATCH, TwinCritic, Variant, conv_trunk_output_size
-from spot_vapor.learning import trainer
-from spot_vapor.learning.trainer import PrecisionWarning, make_algorithm, train
+from spot_vapor.models.fast import cbam_fused
+from spot_vapor.models.fast import cbam_inference
+from spot_vapor.models.fast import phase_split
+from spot_vapor.models.checkpoint import CheckpointError, load_checkpoint
+from spot_vapor.config.learning import LearningConfig, NetworkConfig, TrainConfig
+from spot_vapor.datasets.dataset import DATASET_FORMAT, Batch, OfflineDataset, save_dataset
+from spot_vapor.models.model_file import load_model_file
+from spot_vapor.models.networks import CBAM, SPLIT_MIN_BATCH, TwinCritic, Variant, conv_trunk_output_size
+from spot_vapor.training import trainer
+from spot_vapor.training.trainer import PrecisionWarning, make_algorithm, train
 
 torch.set_num_threads(1)
 
@@ -222,8 +224,8 @@ def test_building_a_cbam_compiles_its_tick_kernel_for_the_layouts_the_encoder_us
     interpreter, so that no earlier test has compiled them already."""
     script = """
 import torch
-from spot_vapor.learning import cbam_inference
-from spot_vapor.learning.networks import CBAM
+from spot_vapor.models.fast import cbam_inference
+from spot_vapor.models.networks import CBAM
 channels_last = CBAM(8, 2, 7).to(memory_format=torch.channels_last)
 compiled = set(cbam_inference._cbam.signatures)
 with torch.no_grad():
@@ -325,7 +327,7 @@ def test_bc_recovers_the_demonstrated_action_and_it_is_not_zero(loss):
     assert np.abs(action).min() > 0.1
 
 
-@pytest.mark.filterwarnings("ignore::spot_vapor.learning.trainer.PrecisionWarning")   # AVX2-only machines
+@pytest.mark.filterwarnings("ignore::spot_vapor.training.trainer.PrecisionWarning")   # AVX2-only machines
 def test_bfloat16_training_learns_the_same_and_resumes_only_in_bfloat16(tmp_path):
     """learning.train.precision bfloat16: the updates really run in mixed precision (other weights than float32),
     the model still recovers the demonstrated action, and a float32 resume of its checkpoint is refused."""
@@ -471,7 +473,7 @@ def _observation(seed=0):
 
 def _config_for_toy():
     from spot_vapor.config import Config
-    from spot_vapor.perception.config import PerceptionConfig
+    from spot_vapor.config.perception import PerceptionConfig
 
     return Config(perception=PerceptionConfig(map_size=N, cell_size_m=0.25, goal_weight=100.0))
 
@@ -505,7 +507,7 @@ def test_vapor_scorer_refuses_a_model_of_another_ablation_or_without_critic(tmp_
 def test_learned_scorers_refuse_a_model_trained_on_intensity_maps_made_another_way():
     from spot_vapor.config import Config
     from spot_vapor.control.scorers.model_checks import check_perception
-    from spot_vapor.perception.config import PerceptionConfig
+    from spot_vapor.config.perception import PerceptionConfig
 
     def model(**perception):
         return SimpleNamespace(path="m.pt", meta={"perception": {"map_size": 40, "cell_size_m": 0.25, **perception}})
@@ -586,7 +588,7 @@ def test_tanh_gaussian_log_density_matches_torch_distributions():
     from torch.distributions import Normal, TransformedDistribution
     from torch.distributions.transforms import TanhTransform
 
-    from spot_vapor.learning.networks import PolicyHead
+    from spot_vapor.models.networks import PolicyHead
 
     torch.manual_seed(0)
     head = PolicyHead(8, TINY_NET)
@@ -627,7 +629,7 @@ def _path_net(**overrides):
 def test_action_path_points_follow_the_arc_the_velocity_drives():
     """The critic's action path (network.action_path) is where Spot would be holding (vx, vy, wz) from the map
     centre: compared with a fine Euler integration, for straight, turning, strafing and a pure rotation."""
-    from spot_vapor.learning.networks import ActionFrame, ActionPath
+    from spot_vapor.models.networks import ActionFrame, ActionPath
 
     net = _path_net(path_horizon_s=2.0, path_points=4, path_half_width_m=0.3)
     path = ActionPath(40, net, ActionFrame((0.7, 0.5, 0.7), 0.25))
@@ -650,7 +652,7 @@ def test_action_path_points_follow_the_arc_the_velocity_drives():
 
 
 def test_action_path_sees_a_trunk_ahead_on_the_straight_path_only_and_mirrors_consistently():
-    from spot_vapor.learning.networks import ActionFrame, ActionPath
+    from spot_vapor.models.networks import ActionFrame, ActionPath
 
     path = ActionPath(40, _path_net(), ActionFrame((0.7, 0.5, 0.7), 0.25))
     maps = torch.zeros(1, 3, 40, 40)
@@ -672,7 +674,7 @@ def test_action_path_sees_a_trunk_ahead_on_the_straight_path_only_and_mirrors_co
 def test_a_critic_with_an_action_path_needs_its_frame_and_the_maps(tmp_path):
     with pytest.raises(ValueError, match="action frame"):
         TwinCritic(N, _path_net(), Variant())
-    from spot_vapor.learning.networks import ActionFrame
+    from spot_vapor.models.networks import ActionFrame
 
     critic = TwinCritic(N, _path_net(), Variant(), frame=ActionFrame((1.0, 0.5, 0.8), 0.25))
     f = critic.encode(torch.zeros(2, 3, N, N), torch.zeros(2, 2))

@@ -9,7 +9,7 @@ import pytest
 
 from spot_vapor.config import ConfigError, from_dict
 from spot_vapor.sim import collision_groups as cg
-from spot_vapor.sim.config import LidarConfig
+from spot_vapor.config.sim import LidarConfig
 from spot_vapor.sim.lidar import (Lidar, create_mesh_shape, cylinder_mesh, merged_mesh, mesh_cylinder_shape,
                                   quat_to_matrix, ray_visible_mask)
 

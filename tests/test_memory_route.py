@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from spot_vapor.config import Config, from_dict
-from spot_vapor.control.config import RouteConfig
+from spot_vapor.config.control import RouteConfig
 from spot_vapor.control.route import RoutePlanner, blocked_cells, route_cost
 from spot_vapor.control.window import Planner
-from spot_vapor.driver.types import NUM_JOINTS, RobotState, Scan
-from spot_vapor.perception.config import MemoryConfig, RobotBoxConfig
+from spot_vapor.core.types import NUM_JOINTS, RobotState, Scan
+from spot_vapor.config.perception import MemoryConfig, RobotBoxConfig
 from spot_vapor.perception.memory import TerrainMemory
 from spot_vapor.perception.observation import Observation
 

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from spot_vapor.cli import main
-from spot_vapor.learning.dataset import DatasetError, OfflineDataset
+from spot_vapor.datasets.dataset import DatasetError, OfflineDataset
 from test_dataset import _write_log
 
 NAME = "spot-vapor/test-v0"
@@ -87,7 +87,7 @@ def test_the_minari_dataset_holds_the_npz_episodes_as_spot_vapor_steps(built):
 
 
 def test_round_trip_gives_the_npz_training_batches(built):
-    from spot_vapor.learning.minari_export import load_minari
+    from spot_vapor.gym.minari_dataset import load_minari
 
     npz_path, _, _ = built
     npz, back = OfflineDataset.load(npz_path), load_minari(NAME)
@@ -101,7 +101,7 @@ def test_round_trip_gives_the_npz_training_batches(built):
 
 
 def test_train_reads_a_minari_dataset(built, tmp_path, capsys):
-    from spot_vapor.learning.model_file import load_model_file
+    from spot_vapor.models.model_file import load_model_file
 
     _, _, config = built
     out = tmp_path / "run"
@@ -120,7 +120,7 @@ def test_minari_names_and_missing_datasets_are_clear_errors(built, tmp_path, cap
     assert main(["train", "--dataset", "minari:spot-vapor/absent-v0", "--algo", "bc", "--out",
                  str(tmp_path / "r")]) == 2
     assert "minari:spot-vapor/absent-v0" in capsys.readouterr().err
-    from spot_vapor.learning.minari_export import write_minari
+    from spot_vapor.gym.minari_dataset import write_minari
 
     old = OfflineDataset.load(built[0])
     del old.arrays["velocity"]                       # a file built before the velocity was stored

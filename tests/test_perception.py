@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from spot_vapor.config import ConfigError, from_dict
-from spot_vapor.driver.types import NUM_JOINTS, RobotState, Scan
-from spot_vapor.perception.config import PerceptionConfig
+from spot_vapor.core.types import NUM_JOINTS, RobotState, Scan
+from spot_vapor.config.perception import PerceptionConfig
 from spot_vapor.perception.costmaps import (IntensityMissingWarning, cell_centers, compute_cost_maps, goal_map,
                                             goal_maps, height_map, intensity_map, mean_intensity_map, world_to_body)
 from spot_vapor.perception.observation import Perception

@@ -6,10 +6,10 @@ import warnings
 import numpy as np
 import pytest
 
-from spot_vapor.driver.types import RobotState, Scan
-from spot_vapor.learning.rawlog import (LogTick, RawLogError, RawLogTruncatedWarning, RawLogWriter, is_complete,
+from spot_vapor.core.types import RobotState, Scan
+from spot_vapor.datasets.rawlog import (LogTick, RawLogError, RawLogTruncatedWarning, RawLogWriter, is_complete,
                                         read_rawlog, tick_from_scan)
-from spot_vapor.perception.config import PerceptionConfig
+from spot_vapor.config.perception import PerceptionConfig
 
 N = 8
 PERCEPTION = {"map_size": N, "cell_size_m": 0.25}

@@ -12,9 +12,9 @@ import pytest
 
 from spot_vapor.cli import main
 from spot_vapor.config import load_config
-from spot_vapor.learning.collect import collect, run_path
-from spot_vapor.learning.rawlog import read_rawlog
-from spot_vapor.ray_engine import LOCAL_RAY_ENVIRONMENT, run_tasks
+from spot_vapor.collection.collect import collect, run_path
+from spot_vapor.datasets.rawlog import read_rawlog
+from spot_vapor.core.ray_engine import LOCAL_RAY_ENVIRONMENT, run_tasks
 
 # A goal 1.5 m from where the robot counts as arrived: a trial of a few sim seconds.
 SHORT_WORLD = """format: spot-vapor-world/1
@@ -62,7 +62,7 @@ def local_ray():
 
 def test_the_default_engine_imports_no_ray():
     code = ("import sys; from spot_vapor.cli import build_parser; build_parser(); "
-            "import spot_vapor.evaluation.runner, spot_vapor.learning.collect; print('ray' in sys.modules)")
+            "import spot_vapor.evaluation.runner, spot_vapor.collection.collect; print('ray' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
 

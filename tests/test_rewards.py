@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from spot_vapor.learning.config import RewardConfig
-from spot_vapor.learning.rewards import neighbourhood_masks, r_energy, r_goal, r_progress, r_veg, total_reward
+from spot_vapor.config.learning import RewardConfig
+from spot_vapor.datasets.rewards import neighbourhood_masks, r_energy, r_goal, r_progress, r_veg, total_reward
 
 N, BETA = 40, 0.25
 

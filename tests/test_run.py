@@ -87,7 +87,7 @@ def test_backend_factory_builds_sim_and_requires_a_hostname_for_real():
 
     from spot_vapor.config import load_config
     from spot_vapor.driver.factory import add_backend_arguments, make_backend
-    from spot_vapor.driver.types import BackendError
+    from spot_vapor.core.types import BackendError
 
     parser = argparse.ArgumentParser()
     add_backend_arguments(parser)

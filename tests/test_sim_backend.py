@@ -9,8 +9,8 @@ import pytest
 from spot_vapor.cli import main as cli_main
 from spot_vapor.driver.base import Backend
 from spot_vapor.driver.sim_backend import SimBackend
-from spot_vapor.driver.types import BackendError, Scan
-from spot_vapor.sim.config import SimConfig
+from spot_vapor.core.types import BackendError, Scan
+from spot_vapor.config.sim import SimConfig
 from spot_vapor.sim.world import load_world
 
 from test_sim_support import fast_config, hold, mean_current

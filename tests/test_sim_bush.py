@@ -36,7 +36,7 @@ def test_turning_inside_bushes_entraps_while_pushing_straight_gets_on():
 
 
 def test_bush_entanglement_raises_stability_above_bare_ground_with_the_shipped_pca():
-    from spot_vapor.perception.config import PerceptionConfig
+    from spot_vapor.config.perception import PerceptionConfig
     from spot_vapor.perception.stability import drive_and_record, load_stability_model, stability_series
 
     model = load_stability_model()

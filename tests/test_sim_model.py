@@ -4,7 +4,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from spot_vapor.driver.types import JOINT_NAMES, LEGS
+from spot_vapor.core.types import JOINT_NAMES, LEGS
 from spot_vapor.sim import spot_model
 
 

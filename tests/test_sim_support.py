@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from spot_vapor.driver.sim_backend import SimBackend
-from spot_vapor.sim.config import SimConfig
+from spot_vapor.config.sim import SimConfig
 from spot_vapor.sim.world import load_world
 
 

@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 
 from spot_vapor.driver.spot_backend import SpotBackend
-from spot_vapor.driver.spot_config import SpotBackendConfig
-from spot_vapor.driver.types import BackendError
-from spot_vapor.sim.emulator.faults import parse_fault
-from spot_vapor.sim.emulator.server import EmulatorOptions, EmulatorServer
-from spot_vapor.sim.emulator.standin import KinematicStandIn
+from spot_vapor.config.spot import SpotBackendConfig
+from spot_vapor.core.types import BackendError
+from spot_vapor.emulator.faults import parse_fault
+from spot_vapor.emulator.server import EmulatorOptions, EmulatorServer
+from spot_vapor.emulator.standin import KinematicStandIn
 
 PASSWORD = "Zebra-7781-unique-secret"
 MAX_DURATION_S = SpotBackendConfig().max_command_duration_s
@@ -295,7 +295,7 @@ def test_record_logs_an_operator_driven_session_without_taking_the_lease(emulato
     import bosdyn.client.lease
     from bosdyn.client.robot_command import RobotCommandBuilder, RobotCommandClient, blocking_stand
 
-    from spot_vapor.learning.rawlog import read_rawlog
+    from spot_vapor.datasets.rawlog import read_rawlog
 
     server = emulator(sim=KinematicStandIn(wall_radius_m=4.0))   # a wall close enough to show in the maps
     tablet = sdk_client(server, "tablet")

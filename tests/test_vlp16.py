@@ -118,7 +118,7 @@ def test_emulator_streams_the_simulators_points():
     (moved into the sensor frame), within the format's resolution; intensities are integers of the simulator's."""
     from spot_vapor.config import load_config
     from spot_vapor.driver.sim_backend import SimBackend
-    from spot_vapor.sim.emulator.server import EmulatorOptions, EmulatorServer
+    from spot_vapor.emulator.server import EmulatorOptions, EmulatorServer
     from spot_vapor.sim.world import load_world, resolve_world
 
     config = load_config()

@@ -101,7 +101,7 @@ def run(quick: bool = False) -> dict:
 
     from spot_vapor.config import load_config
     from spot_vapor.driver.spot_backend import SpotBackend
-    from spot_vapor.driver.spot_config import SpotBackendConfig
+    from spot_vapor.config.spot import SpotBackendConfig
 
     repeats = 15 if quick else 60
     from spot_vapor.driver import vlp16

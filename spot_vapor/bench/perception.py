@@ -19,8 +19,8 @@ import time
 import numba
 import numpy as np
 
-from spot_vapor.driver.types import NUM_JOINTS, RobotState, Scan
-from spot_vapor.perception.config import PerceptionConfig
+from spot_vapor.core.types import NUM_JOINTS, RobotState, Scan
+from spot_vapor.config.perception import PerceptionConfig
 from spot_vapor.perception.costmaps import compute_cost_maps, goal_map, goal_maps
 from spot_vapor.perception.memory import TerrainMemory
 from spot_vapor.perception.observation import Perception

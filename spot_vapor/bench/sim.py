@@ -67,7 +67,7 @@ def _env_steps(sim_seconds: float, seed: int = 0) -> dict:
 
 def _closed_loop(sim_seconds: float, seed: int = 0) -> dict:
     from spot_vapor.driver.sim_backend import SimBackend
-    from spot_vapor.sim.config import SimConfig
+    from spot_vapor.config.sim import SimConfig
     from spot_vapor.sim.world import load_world
 
     world = load_world(WORLD)

@@ -31,7 +31,7 @@ from spot_vapor.control.safety import Safety
 from spot_vapor.control.scorers import make_scorer
 from spot_vapor.control.scorers.base import best_index
 from spot_vapor.control.window import Planner
-from spot_vapor.driver.types import Scan
+from spot_vapor.core.types import Scan
 from spot_vapor.perception.observation import Perception
 
 def _vapor_bench_scorer(config, reencode: bool):
@@ -43,12 +43,12 @@ def _vapor_bench_scorer(config, reencode: bool):
 
 
 def _vapor_onnx_bench_scorer(config):
-    """The same critic exported to ONNX (learning/onnx_export.py) and run by onnxruntime on one thread; None, with
+    """The same critic exported to ONNX (models/onnx_export.py) and run by onnxruntime on one thread; None, with
     the reason in the result, when onnx or onnxruntime is not installed."""
     import tempfile
 
     from spot_vapor.control.scorers.vapor_onnx import OnnxCritic, OnnxVaporScorer
-    from spot_vapor.learning.onnx_export import export_critic
+    from spot_vapor.models.onnx_export import export_critic
 
     with tempfile.TemporaryDirectory(prefix="spot-vapor-bench-") as folder:
         path = export_critic(_vapor_bench_scorer(config, reencode=False).model, Path(folder) / "critic.onnx")

@@ -25,9 +25,9 @@ import numpy as np
 import torch
 
 from spot_vapor.config import load_config
-from spot_vapor.learning.dataset import Batch, default_action_scale
-from spot_vapor.learning.networks import ActionFrame, MapEncoder
-from spot_vapor.learning.trainer import cpu_has_bfloat16_kernels, make_algorithm
+from spot_vapor.datasets.dataset import Batch, default_action_scale
+from spot_vapor.models.networks import ActionFrame, MapEncoder
+from spot_vapor.training.trainer import cpu_has_bfloat16_kernels, make_algorithm
 
 BATCH_SIZE = 256
 THREADS = 2

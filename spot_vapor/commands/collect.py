@@ -18,7 +18,7 @@ NEAR_MISS_KEY = "learning.collect.operator.near_miss_rate_per_s"
 
 
 def add_arguments(parser):
-    from spot_vapor.ray_engine import add_engine_arguments
+    from spot_vapor.core.ray_engine import add_engine_arguments
 
     parser.add_argument("--backend", choices=["sim"], default="sim",
                         help="only the simulator (real logs come from `spot-vapor record`)")
@@ -38,9 +38,9 @@ def add_arguments(parser):
 
 def main(args) -> int:
     from spot_vapor.config import ConfigError, load_config
-    from spot_vapor.learning.collect import collect, summarise
-    from spot_vapor.ray_engine import check_engine_flags
-    from spot_vapor.validation import MAX_WORKERS, at_least, check_flags, positive, seeds, within
+    from spot_vapor.collection.collect import collect, summarise
+    from spot_vapor.core.ray_engine import check_engine_flags
+    from spot_vapor.core.validation import MAX_WORKERS, at_least, check_flags, positive, seeds, within
 
     check_flags(args, at_least(args, 1, "worlds") + within(args, 1, MAX_WORKERS, "workers") + positive(args, "minutes") +
                 seeds(args, "seed"))

@@ -5,7 +5,7 @@ K episodes per run, each a random start and a goal 8-20 m (straight line) furthe
 the paper's rewards (eqs. 7-10). Progress and skipped logs go to stderr, a JSON summary to stdout.
 
 ``--format minari --out NAME`` writes the same episodes as the Minari dataset NAME ([namespace/]name-v<version>)
-under $MINARI_DATASETS_PATH (default ~/.minari/datasets) instead: SpotVapor-v0 steps (learning/minari_export.py),
+under $MINARI_DATASETS_PATH (default ~/.minari/datasets) instead: SpotVapor-v0 steps (gym/minari_dataset.py),
 loaded by ``minari.load_dataset(NAME)`` and trained on with ``spot-vapor train --dataset minari:NAME``.
 """
 
@@ -37,7 +37,7 @@ def add_arguments(parser):
 
 def main(args) -> int:
     from spot_vapor.config import ConfigError, load_config
-    from spot_vapor.validation import check_flags, seeds
+    from spot_vapor.core.validation import check_flags, seeds
 
     check_flags(args, seeds(args, "seed"))
     if args.format == "npz" and Path(args.out).is_dir():
@@ -49,12 +49,12 @@ def main(args) -> int:
         overrides["learning.dataset.on_bad_log"] = "error"
     config = load_config(args.config, overrides, {EPISODES_KEY: "--episodes-per-run"})
     seed = config.seed if args.seed is None else args.seed
-    from spot_vapor.learning import minari_export                                    # torch: after the checks
-    from spot_vapor.learning.dataset import DatasetBuildWarning, assemble_dataset, find_logs, save_dataset
+    from spot_vapor.gym import minari_dataset  # torch: after the checks
+    from spot_vapor.datasets.dataset import DatasetBuildWarning, assemble_dataset, find_logs, save_dataset
 
     if args.format == "minari":
-        minari_export.require_minari("--format")
-        minari_export.check_new_dataset_id(args.out, "--out")
+        minari_dataset.require_minari("--format")
+        minari_dataset.check_new_dataset_id(args.out, "--out")
 
     logs = find_logs(args.logs)
     say = lambda m: print(m, file=sys.stderr, flush=True)          # noqa: E731
@@ -68,7 +68,7 @@ def main(args) -> int:
         dataset = assemble_dataset(logs, config, seed, progress=say, target=args.out)
     summary = dict(dataset.meta["counts"])
     if args.format == "minari":
-        folder, episodes = minari_export.write_minari(dataset, args.out, env_config=args.config, progress=say)
+        folder, episodes = minari_dataset.write_minari(dataset, args.out, env_config=args.config, progress=say)
         summary.update({"minari_path": str(folder), "minari_episodes": episodes})
     else:
         save_dataset(args.out, dataset.arrays, dataset.meta)

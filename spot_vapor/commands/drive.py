@@ -81,7 +81,7 @@ def drive(backend, velocity: tuple[float, float, float], duration_s: float, entr
 def main(args) -> int:
     from spot_vapor.config import load_config, to_dict
     from spot_vapor.driver.factory import check_backend_arguments, load_world_from_args, make_backend
-    from spot_vapor.validation import check_flags, positive
+    from spot_vapor.core.validation import check_flags, positive
 
     check_backend_arguments(args)
     check_flags(args, positive(args, "duration"))

@@ -48,9 +48,9 @@ def add_arguments(parser):
 
 def main(args) -> int:
     from spot_vapor.config import load_config
-    from spot_vapor.sim.emulator.faults import FaultSpecError, parse_fault
-    from spot_vapor.sim.emulator.server import EmulatorOptions, EmulatorServer
-    from spot_vapor.validation import check_flags, positive, seeds, within
+    from spot_vapor.emulator.faults import FaultSpecError, parse_fault
+    from spot_vapor.emulator.server import EmulatorOptions, EmulatorServer
+    from spot_vapor.core.validation import check_flags, positive, seeds, within
 
     check_flags(args, within(args, 0, 65535, "port") + within(args, -1, 65535, "velodyne_port") +
                 positive(args, "duration") + seeds(args, "seed"))
@@ -71,14 +71,14 @@ def main(args) -> int:
     seed = args.seed if args.seed is not None else config.seed
     renderer = None
     if args.kinematic:
-        from spot_vapor.sim.emulator.standin import KinematicStandIn
+        from spot_vapor.emulator.standin import KinematicStandIn
 
         sim = KinematicStandIn(mount_z_m=config.sim.lidar.mount_z_m, stand_height_m=config.sim.drive.stand_height_m)
     else:
         from spot_vapor.driver.sim_backend import SimBackend
         from spot_vapor.sim.world import load_world, resolve_world
 
-        from spot_vapor.sim.emulator.renderer import RenderWorker
+        from spot_vapor.emulator.renderer import RenderWorker
 
         world = load_world(resolve_world(args.world))
         sim = SimBackend(world, config.sim, seed=seed)

@@ -19,7 +19,7 @@ MAX_TRIALS = 10_000       # per method and world: every trial's spec is made up 
 def add_arguments(parser):
     from spot_vapor.commands.run import add_setting_argument
     from spot_vapor.evaluation.trials import PAPER_METHODS
-    from spot_vapor.ray_engine import add_engine_arguments
+    from spot_vapor.core.ray_engine import add_engine_arguments
 
     parser.add_argument("--methods", default=",".join(PAPER_METHODS),
                         help="comma-separated scorer names (default: every Table I method)")
@@ -47,9 +47,9 @@ def main(args) -> int:
     from spot_vapor.evaluation import report
     from spot_vapor.evaluation.runner import ResultsFile, check_scorers, run_trials
     from spot_vapor.evaluation.trials import make_specs
-    from spot_vapor.ray_engine import check_engine_flags
+    from spot_vapor.core.ray_engine import check_engine_flags
     from spot_vapor.sim.world import resolve_world
-    from spot_vapor.validation import MAX_WORKERS, check_flags, seeds, within
+    from spot_vapor.core.validation import MAX_WORKERS, check_flags, seeds, within
 
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     for m in methods:

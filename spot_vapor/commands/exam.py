@@ -29,7 +29,7 @@ def add_arguments(parser):
 
 
 def main(args) -> int:
-    from spot_vapor.atomic import write_text_atomic
+    from spot_vapor.core.atomic import write_text_atomic
     from spot_vapor.config import ConfigError, load_config
     from spot_vapor.control.scorers import SCORER_NAMES
     from spot_vapor.evaluation.exam import exam_markdown, run_exam

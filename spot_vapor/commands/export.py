@@ -1,6 +1,6 @@
 """`spot-vapor export [--model M] --format onnx --out critic.onnx`: the critic as the tick uses it, as an ONNX graph.
 
-Writes the graph of learning/onnx_export.py (one state encoded once, K candidates scored; K free) atomically, then
+Writes the graph of models/onnx_export.py (one state encoded once, K candidates scored; K free) atomically, then
 checks it: onnxruntime and torch score the same probe (one observation of bench/perception.py's synthetic scan, the
 dense 15 x 15 candidate window of `bench tick`) and the JSON summary on stdout gives their largest difference and
 each runtime's median time per call on one thread. `run --planner vapor --model critic.onnx` drives with the file.
@@ -39,8 +39,8 @@ def main(args) -> int:
 
     from spot_vapor.control.scorers.vapor import SHIPPED_MODELS, VaporScorer
     from spot_vapor.control.scorers.vapor_onnx import OnnxCritic, OnnxVaporScorer
-    from spot_vapor.learning.model_file import load_model_file
-    from spot_vapor.learning.onnx_export import export_critic
+    from spot_vapor.models.model_file import load_model_file
+    from spot_vapor.models.onnx_export import export_critic
 
     torch.set_num_threads(1)
     model = load_model_file(args.model or SHIPPED_MODELS / "vapor.pt")
@@ -68,7 +68,7 @@ def probe(config, config_path=None):
     from spot_vapor.bench.tick import DENSE_WINDOW
     from spot_vapor.config import load_config
     from spot_vapor.control.window import Planner
-    from spot_vapor.driver.types import Scan
+    from spot_vapor.core.types import Scan
     from spot_vapor.perception.observation import Perception
 
     perception = Perception(config.perception)

@@ -2,7 +2,7 @@
 raw logs that `spot-vapor dataset` reads like any other.
 
 One log per bag, ``DIR/<bag name>.vlog``, written atomically. Topics are spot_ros's / spot_ros2's and the velodyne
-driver's unless ``--topic ROLE=NAME`` names another (learning/bag_import.py lists the roles and defaults). Progress
+driver's unless ``--topic ROLE=NAME`` names another (datasets/bag_import.py lists the roles and defaults). Progress
 and anything odd about a bag (cut, ticks left out) go to stderr; a JSON summary to stdout.
 """
 
@@ -13,8 +13,8 @@ import sys
 
 
 def add_arguments(parser):
-    from spot_vapor.learning.bag_import import ROLES
-    from spot_vapor.learning.ros_messages import TWIST_FRAMES
+    from spot_vapor.datasets.bag_import import ROLES
+    from spot_vapor.datasets.ros_messages import TWIST_FRAMES
 
     parser.add_argument("bags", nargs="+", metavar="BAG",
                         help="a ROS 1 .bag file, a ROS 2 bag folder, or a ROS 2 .db3 / .mcap file")
@@ -38,8 +38,8 @@ def add_arguments(parser):
 
 def main(args) -> int:
     from spot_vapor.config import load_config
-    from spot_vapor.learning.bag_import import ImportOptions, check_topic_flags, import_bags
-    from spot_vapor.validation import check_flags, positive, within
+    from spot_vapor.datasets.bag_import import ImportOptions, check_topic_flags, import_bags
+    from spot_vapor.core.validation import check_flags, positive, within
 
     check_flags(args, within(args, 0.5, 50, "rate_hz") + positive(args, "azimuth_step"))
     options = ImportOptions(topics=check_topic_flags(args.topic),

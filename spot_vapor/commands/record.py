@@ -2,7 +2,7 @@
 
 Takes NO lease, registers no E-Stop and sends no command: it only logs in, time-syncs and reads the robot state and
 the LiDAR (VLP-16 packets, else the point-cloud service) at ``--rate-hz``. Writes one `spot-vapor-rawlog/1` file
-(learning/rawlog.py) per recording: ``DIR/real-<UTC time>.vlog`` with state, cost maps of the latest scan (perception's
+(datasets/rawlog.py) per recording: ``DIR/real-<UTC time>.vlog`` with state, cost maps of the latest scan (perception's
 compute_cost_maps, the live loop's code) and the commanded velocity as NaN (the tablet's commands are not visible
 through the API). Ends with Ctrl-C / SIGTERM or after ``--duration``; the log then gets its footer. A lost connection
 also ends the recording with a footer that carries the error (the data up to there is good).
@@ -35,10 +35,10 @@ def add_arguments(parser):
 def main(args) -> int:
     from spot_vapor.config import load_config, to_dict
     from spot_vapor.driver.spot_backend import SpotBackend
-    from spot_vapor.driver.types import BackendError
-    from spot_vapor.learning.rawlog import RawLogWriter, tick_from_scan
+    from spot_vapor.core.types import BackendError
+    from spot_vapor.datasets.rawlog import RawLogWriter, tick_from_scan
     from spot_vapor.perception.costmaps import scan_cost_maps
-    from spot_vapor.validation import check_flags, positive, within
+    from spot_vapor.core.validation import check_flags, positive, within
 
     check_flags(args, within(args, 0.5, 50, "rate_hz") + within(args, 1, 65535, "port") + positive(args, "duration"))
     config = load_config(args.config)

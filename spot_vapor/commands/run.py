@@ -51,7 +51,7 @@ def main(args) -> int:
     from spot_vapor.control.scorers import UnknownScorerError, make_scorer
     from spot_vapor.driver.factory import check_backend_arguments, load_world_from_args, make_backend
     from spot_vapor.perception.geofence import load_geofence
-    from spot_vapor.validation import check_flags, positive
+    from spot_vapor.core.validation import check_flags, positive
 
     check_backend_arguments(args)
     check_flags(args, positive(args, "time_limit"))

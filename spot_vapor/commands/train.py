@@ -8,7 +8,7 @@ model.pt that the ``vapor`` / policy scorers load.
 
 from __future__ import annotations
 
-from spot_vapor.learning.config import ABLATIONS, ALGORITHMS, PRECISIONS
+from spot_vapor.config.learning import ABLATIONS, ALGORITHMS, PRECISIONS
 
 
 def add_arguments(parser):
@@ -36,19 +36,19 @@ def main(args) -> int:
     import sys
 
     from spot_vapor.config import load_config
-    from spot_vapor.validation import at_least, check_flags, seeds
+    from spot_vapor.core.validation import at_least, check_flags, seeds
 
     check_flags(args, at_least(args, 1, "updates", "threads") + seeds(args, "seed"))
-    from spot_vapor.learning import minari_export             # torch: after the checks
-    from spot_vapor.learning.dataset import OfflineDataset
-    from spot_vapor.learning.trainer import train
+    from spot_vapor.gym import minari_dataset  # torch: after the checks
+    from spot_vapor.datasets.dataset import OfflineDataset
+    from spot_vapor.training.trainer import train
 
     config = load_config(args.config)
     if args.precision is not None:
         config.learning.train = dataclasses.replace(config.learning.train, precision=args.precision)
-    if args.dataset.startswith(minari_export.MINARI_PREFIX):
-        minari_export.require_minari("--dataset")
-        dataset = minari_export.load_minari(args.dataset[len(minari_export.MINARI_PREFIX):])
+    if args.dataset.startswith(minari_dataset.MINARI_PREFIX):
+        minari_dataset.require_minari("--dataset")
+        dataset = minari_dataset.load_minari(args.dataset[len(minari_dataset.MINARI_PREFIX):])
     else:
         dataset = OfflineDataset.load(args.dataset)
     seed = config.seed if args.seed is None else args.seed

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-from spot_vapor.atomic import write_text_atomic
+from spot_vapor.core.atomic import write_text_atomic
 
 MANY_STEMS = 5000   # above this, `check` warns: realistic proxies rarely need more
 

@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit
 
 from spot_vapor.control.arcs import rollout
-from spot_vapor.control.config import ControlConfig
+from spot_vapor.config.control import ControlConfig
 from spot_vapor.perception.costmaps import cell_centers
 
 TRACE_RATE_HZ = 20.0     # footprint checks per second along an arc (0.035 m apart at 0.7 m/s)

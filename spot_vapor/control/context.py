@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spot_vapor.control.config import ContextConfig
+from spot_vapor.config.control import ContextConfig
 
 log = logging.getLogger(__name__)
 

@@ -53,7 +53,7 @@ from spot_vapor.control.safety import Safety, StopSignals, observation_is_finite
 from spot_vapor.control.scorers.base import best_index, is_policy
 from spot_vapor.control.telemetry import RunLog, jsonable
 from spot_vapor.control.window import Planner, clip_to_limits
-from spot_vapor.driver.types import BackendError
+from spot_vapor.core.types import BackendError
 from spot_vapor.perception.geofence import Geofence
 
 log = logging.getLogger(__name__)

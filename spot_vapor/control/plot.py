@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spot_vapor.atomic import save_figure_atomic
+from spot_vapor.core.atomic import save_figure_atomic
 
 MODE_COLOURS = {"nonholonomic": "#1f77b4", "holonomic": "#ff7f0e", "policy": "#d62728", "recovery": "#9467bd",
                 "stopped": "#7f7f7f"}

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from spot_vapor.control.config import RecoveryConfig
+from spot_vapor.config.control import RecoveryConfig
 from spot_vapor.control.progress import StuckDetector
 
 class Recovery:

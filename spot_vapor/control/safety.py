@@ -21,7 +21,7 @@ import threading
 
 import numpy as np
 
-from spot_vapor.control.config import ControlConfig
+from spot_vapor.config.control import ControlConfig
 from spot_vapor.control.window import clip_to_limits
 
 ZERO = np.zeros(3)

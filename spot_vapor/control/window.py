@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from spot_vapor.control.admissible import AdmissibleFilter
-from spot_vapor.control.config import ControlConfig
+from spot_vapor.config.control import ControlConfig
 
 
 def reachable_interval(current: float, lo: float, hi: float, accel: float, dt: float) -> tuple[float, float]:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-from spot_vapor.driver.types import RobotState, Scan
+from spot_vapor.core.types import RobotState, Scan
 
 
 @runtime_checkable

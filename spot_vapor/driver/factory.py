@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from spot_vapor.driver.types import BackendError
+from spot_vapor.core.types import BackendError
 
 BACKENDS = ("sim", "real")
 DEFAULT_WORLD = "demo"
@@ -33,7 +33,7 @@ def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
 
 def check_backend_arguments(args) -> None:
     """Range checks of the shared flags: ConfigError naming the flag (``error: --seed: ...``, exit 2)."""
-    from spot_vapor.validation import check_flags, seeds, within
+    from spot_vapor.core.validation import check_flags, seeds, within
 
     check_flags(args, seeds(args, "seed") + within(args, 1, 65535, "port"))
 

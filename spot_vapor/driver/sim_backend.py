@@ -25,11 +25,11 @@ import numpy as np
 import pybullet as p
 
 from spot_vapor.driver.base import BackendBase
-from spot_vapor.driver.types import LEGS, NUM_JOINTS, BackendError, RobotState, Scan
+from spot_vapor.core.types import LEGS, NUM_JOINTS, BackendError, RobotState, Scan
 from spot_vapor.sim import spot_model
 from spot_vapor.sim.body_pose import BodyOffset, BodyOffsetServo
 from spot_vapor.sim.collision_groups import ROBOT, STATIC, VEGETATION
-from spot_vapor.sim.config import SimConfig
+from spot_vapor.config.sim import SimConfig
 from spot_vapor.sim.locomotion import BaseDrive, TrotGait, VelocityCommand
 from spot_vapor.sim.power import PowerModel
 from spot_vapor.sim.scene import build_static_scene

@@ -6,7 +6,7 @@ Constructor (what driver/factory.py calls)::
                 take_control=True)
 
     config          the composed Config (spot_vapor.config.Config); ``config.real`` (a SpotBackendConfig) is used
-                    when present, else ``real``, else SpotBackendConfig() defaults (driver/spot_config.py)
+                    when present, else ``real``, else SpotBackendConfig() defaults (config/spot.py)
     hostname        robot address (127.0.0.1 for `spot-vapor emulate`)
     port            secure-channel port (None: the SDK's 443; the emulator prints its own)
     ca_path         CA certificate for the robot's TLS (None: the SDK's bundled Boston Dynamics CA)
@@ -52,8 +52,8 @@ import time
 import numpy as np
 
 from spot_vapor.driver.base import BackendBase
-from spot_vapor.driver.spot_config import SpotBackendConfig
-from spot_vapor.driver.types import BackendError, RobotState, Scan
+from spot_vapor.config.spot import SpotBackendConfig
+from spot_vapor.core.types import BackendError, RobotState, Scan
 
 USERNAME_ENV = "BOSDYN_CLIENT_USERNAME"
 PASSWORD_ENV = "BOSDYN_CLIENT_PASSWORD"

@@ -1,7 +1,7 @@
 """Spot API protos -> HAL types: ``robot_state_to_hal`` (RobotState) and ``cloud_to_body_points`` (point-cloud
 service, xyz only -> (N, 4) with intensity NaN), ``se3_matrix`` (4x4 from a bosdyn SE3Pose).
 
-Units and conventions (see driver/types.py): joints in JOINT_NAMES order by NAME (a joint the robot does not report
+Units and conventions (see core/types.py): joints in JOINT_NAMES order by NAME (a joint the robot does not report
 is NaN, which the safety layer treats as bad data); battery current sign flipped to positive-when-discharging; pose
 and velocity from the transforms snapshot's odom frame; body velocity = R(yaw)^T * velocity_of_body_in_odom.
 """
@@ -14,7 +14,7 @@ import numpy as np
 from bosdyn.api import point_cloud_pb2, robot_state_pb2
 from bosdyn.client.frame_helpers import BODY_FRAME_NAME, ODOM_FRAME_NAME, get_a_tform_b
 
-from spot_vapor.driver.types import JOINT_NAMES, NUM_JOINTS, RobotState
+from spot_vapor.core.types import JOINT_NAMES, NUM_JOINTS, RobotState
 
 _JOINT_INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
 

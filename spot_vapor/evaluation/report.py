@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spot_vapor.atomic import save_figure_atomic, write_text_atomic
+from spot_vapor.core.atomic import save_figure_atomic, write_text_atomic
 from spot_vapor.evaluation.trials import METHOD_TITLES, PAPER_METHODS
 
 METRICS = ("success_rate", "mean_current_a", "normalized_path_length", "freezing_fraction")

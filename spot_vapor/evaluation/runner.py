@@ -3,7 +3,7 @@
 Two engines run the same trial function (``trial_record``) on the same specs, so they give the same records:
 - ``processes`` (the default): each trial in a child process of its own (forked: no re-import cost), so a trial
   that raises — or crashes the interpreter outright — is recorded as that trial's ``error`` and the others go on;
-- ``ray``: each trial a Ray task (spot_vapor/ray_engine.py) on a cluster or a local Ray; its world travels with the
+- ``ray``: each trial a Ray task (spot_vapor/core/ray_engine.py) on a cluster or a local Ray; its world travels with the
   task, parsed here; a trial whose worker dies runs once more, and is recorded as an error if it dies again.
 Every finished trial is appended to ``trials.jsonl`` at once (one line, flushed and fsynced), by this process, so
 an interrupt loses only the trials in flight, and ``--resume`` runs just the missing ones, with either engine.
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spot_vapor.atomic import open_append
+from spot_vapor.core.atomic import open_append
 from spot_vapor.config import read_text
 from spot_vapor.evaluation.trials import TrialSpec, vary_world
 
@@ -209,7 +209,7 @@ def run_trials(specs: list[TrialSpec], config, results: ResultsFile, workers: in
 
 
 def _run_on_ray(specs, config, finished: _Finished, workers, trial_timeout_s, ray_address, progress) -> None:
-    from spot_vapor.ray_engine import run_tasks
+    from spot_vapor.core.ray_engine import run_tasks
     from spot_vapor.sim.world import load_world
 
     worlds = {path: load_world(path) for path in dict.fromkeys(s.world_path for s in specs)}

@@ -20,11 +20,11 @@ Spaces (shapes and units):
                  float32 body frame (m, x forward, y left), velocity (3,) float32 measured vx, vy (m/s), wz (rad/s).
     action       Box(3,) float64 vx, vy (m/s), wz (rad/s) in the body frame within V_s (control.limits); an action
                  outside is clipped to it, as the loop clips a policy's. float64 so that a dataset's normalised
-                 float32 action times action_scale is stored exactly (learning/minari_export.py).
+                 float32 action times action_scale is stored exactly (gym/minari_dataset.py).
 
 A step holds the action for learning.dataset.ticks_per_transition ticks (5 x 0.1 s = 0.5 s: one decision of the loop,
 one transition of the datasets), fewer when a tick ends the episode. Its reward is the sum over those ticks of the
-per-tick reward ``spot-vapor dataset`` gives (learning/rewards.total_reward: eqs. 7-10, progress to the goal, the
+per-tick reward ``spot-vapor dataset`` gives (datasets/rewards.total_reward: eqs. 7-10, progress to the goal, the
 collision penalty on the tick that touched a solid), with d_tot the start-goal distance; distances are to the goal
 itself in either setting.
 
@@ -75,7 +75,7 @@ class SpotVaporEnv(gymnasium.Env):
 
     def __init__(self, world="demo", setting: str = "system", config=None, render_mode: str | None = None):
         from spot_vapor.control.route import RoutePlanner
-        from spot_vapor.learning.rewards import neighbourhood_masks
+        from spot_vapor.datasets.rewards import neighbourhood_masks
         from spot_vapor.perception.observation import Perception
 
         if setting not in SETTINGS:
@@ -140,7 +140,7 @@ class SpotVaporEnv(gymnasium.Env):
 
     def step(self, action):
         from spot_vapor.control.window import clip_to_limits
-        from spot_vapor.learning.rewards import total_reward
+        from spot_vapor.datasets.rewards import total_reward
 
         if self.backend is None:
             raise RuntimeError("call reset() before step()")

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from spot_vapor.perception.config import PerceptionConfig, RobotBoxConfig
+from spot_vapor.config.perception import PerceptionConfig, RobotBoxConfig
 
 _DEFAULTS = PerceptionConfig()
 MAP_MAX = 100.0            # every cost map is on [0, MAP_MAX] (paper: C(l, m) in [0, 100])

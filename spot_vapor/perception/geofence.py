@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spot_vapor.geometry import points_in_polygon, polygon_area
+from spot_vapor.core.geometry import points_in_polygon, polygon_area
 from spot_vapor.perception.costmaps import cell_centers
 
 GEOFENCE_FORMAT = "spot-vapor-geofence/1"

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from spot_vapor.perception.config import MemoryConfig, RobotBoxConfig
+from spot_vapor.config.perception import MemoryConfig, RobotBoxConfig
 from spot_vapor.perception.costmaps import INTENSITY_MAX, cell_centers, robot_box_bounds
 from spot_vapor.perception.geofence import Geofence
 

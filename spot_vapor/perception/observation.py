@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from spot_vapor.driver.types import RobotState, Scan
-from spot_vapor.perception.config import PerceptionConfig
+from spot_vapor.core.types import RobotState, Scan
+from spot_vapor.config.perception import PerceptionConfig
 from spot_vapor.perception.costmaps import goal_map, scan_cost_maps, world_to_body
 from spot_vapor.perception.memory import TerrainMemory
 from spot_vapor.perception.stability import StabilityModel, StabilityTracker, load_stability_model

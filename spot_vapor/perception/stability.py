@@ -37,9 +37,9 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from spot_vapor.atomic import atomic_file
+from spot_vapor.core.atomic import atomic_file
 from spot_vapor.config import ConfigError, read_text
-from spot_vapor.driver.types import JOINT_NAMES, LEGS, RobotState
+from spot_vapor.core.types import JOINT_NAMES, LEGS, RobotState
 
 STABILITY_FORMAT = "spot-vapor-stability-pca/1"
 NUM_FEATURES = 13

@@ -40,9 +40,9 @@ from typing import Callable, Sequence
 import numpy as np
 import pybullet as p
 
-from spot_vapor.driver.types import Scan
+from spot_vapor.core.types import Scan
 from spot_vapor.sim.collision_groups import RAY_MASK, STATIC
-from spot_vapor.sim.config import LidarConfig
+from spot_vapor.config.sim import LidarConfig
 from spot_vapor.sim.lidar_occupancy import OccupancyGrid, blocked_within, ground_distance, plan_cull
 from spot_vapor.sim.ray_prisms import PrismSet
 

@@ -144,7 +144,7 @@ class OccupancyGrid:
         If the scene builder changes its geometry this must follow: tests/test_lidar.py compares culled and full
         scans of scenes built by SimBackend.
         """
-        from spot_vapor.sim.config import VegetationConfig
+        from spot_vapor.config.sim import VegetationConfig
 
         config = vegetation_config if vegetation_config is not None else VegetationConfig()
         xs, ys, rs, hs = [], [], [], []

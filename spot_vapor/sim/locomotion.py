@@ -25,10 +25,10 @@ import math
 import numpy as np
 import pybullet as p
 
-from spot_vapor.driver.types import LEGS, NUM_JOINTS
+from spot_vapor.core.types import LEGS, NUM_JOINTS
 from spot_vapor.sim import spot_model
 from spot_vapor.sim.body_pose import BodyOffset
-from spot_vapor.sim.config import DriveConfig, GaitConfig, LocomotionConfig
+from spot_vapor.config.sim import DriveConfig, GaitConfig, LocomotionConfig
 
 
 STRIDE_FRACTION = 0.85

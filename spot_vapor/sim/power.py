@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spot_vapor.sim.config import PowerConfig
+from spot_vapor.config.sim import PowerConfig
 
 
 class PowerModel:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from spot_vapor.driver.types import JOINT_NAMES, LEGS
+from spot_vapor.core.types import JOINT_NAMES, LEGS
 
 ASSET_DIR = Path(__file__).resolve().parent / "assets"
 

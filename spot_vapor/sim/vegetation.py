@@ -51,7 +51,7 @@ import numpy as np
 import pybullet as p
 
 from spot_vapor.sim.collision_groups import RAY_ONLY, ROBOT, STATIC, VEGETATION
-from spot_vapor.sim.config import VegetationConfig
+from spot_vapor.config.sim import VegetationConfig
 from spot_vapor.sim.ray_prisms import prism_of_mesh
 from spot_vapor.sim.scene import PLANT_COLORS, Scene, merge_meshes, prism_mesh, static_mesh_body
 from spot_vapor.sim.world import Plant

@@ -16,7 +16,7 @@ from typing import Any, Literal, Mapping
 import numpy as np
 
 from spot_vapor.config import PACKAGE_CONFIG_DIR, REPO_CONFIG_DIR, ConfigError, read_yaml
-from spot_vapor.geometry import points_in_polygon, polygon_area
+from spot_vapor.core.geometry import points_in_polygon, polygon_area
 
 WORLD_FORMAT = "spot-vapor-world/1"
 FORMAT_PREFIX = "spot-vapor-world/"

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import yaml
 
-from spot_vapor.geometry import polygon_area
+from spot_vapor.core.geometry import polygon_area
 from spot_vapor.sim.world import (
     DEFAULT_REFLECTIVITY,
     SOLID_TYPES,

@@ -117,7 +117,7 @@ def draw_world(ax, world: World, plants: list[Plant] | None = None, *, legend: b
 
 def save_world_png(world: World, path, plants: list[Plant] | None = None, dpi: int = 120) -> None:
     """Write a PNG of ``world`` to ``path`` (Agg, atomic: temp file + rename)."""
-    from spot_vapor.atomic import save_figure_atomic
+    from spot_vapor.core.atomic import save_figure_atomic
 
     import matplotlib
 

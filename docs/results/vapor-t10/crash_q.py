@@ -1,8 +1,8 @@
 """At the dataset's own collision transitions: Q at the driven action vs alternatives, per model.
 Usage (from the repository root, runs/dataset-imnm.npz built as docs/data.md says): crash_q.py MODEL [MODEL ...]"""
 import sys, numpy as np, torch
-from spot_vapor.learning.dataset import OfflineDataset
-from spot_vapor.learning.model_file import load_model_file
+from spot_vapor.datasets.dataset import OfflineDataset
+from spot_vapor.models.model_file import load_model_file
 torch.set_num_threads(1)
 ds = OfflineDataset.load("runs/dataset-imnm.npz")
 a = ds.arrays

@@ -12,7 +12,7 @@ import textwrap
 
 from spot_vapor import cli
 from spot_vapor.config import load_config
-from spot_vapor.learning import cql_sac
+from spot_vapor.training import cql_sac
 
 source = textwrap.dedent(inspect.getsource(cql_sac.CQLSAC.update))
 old = "cql_gap = (logsumexp - q_data).mean(dim=1)"

@@ -17,7 +17,7 @@ import torch
 from spot_vapor.config import ConfigError
 from spot_vapor.control.scorers.model_checks import check_perception
 from spot_vapor.control.scorers.vapor import SHIPPED_MODELS, observation_tensors
-from spot_vapor.learning.model_file import LoadedModel, load_model_file
+from spot_vapor.models.model_file import LoadedModel, load_model_file
 
 SHIPPED_FILE = {"cql-sac": "vapor.pt", "iql": "iql.pt", "bc": "bc.pt"}
 

@@ -1,7 +1,7 @@
 """The `vapor` scorer: Q_min of the exported critic over the planner's candidates (paper eq. 12: argmax).
 
 The state (maps, S_p) is encoded ONCE per tick and the features are broadcast over all K candidates; the critic
-head's state part is also computed once (learning/networks.py). Candidates arrive in physical units and are
+head's state part is also computed once (models/networks.py). Candidates arrive in physical units and are
 normalised by the model's action_scale (the velocity limits the training actions were divided by).
 
 Names: ``vapor`` (full model), ``vapor-no-proprio`` and ``vapor-no-attention`` (the paper's ablations; the model
@@ -18,7 +18,7 @@ import torch
 
 from spot_vapor.config import ConfigError
 from spot_vapor.control.scorers.model_checks import check_vapor_model, vapor_ablation
-from spot_vapor.learning.model_file import LoadedModel, load_model_file
+from spot_vapor.models.model_file import LoadedModel, load_model_file
 from spot_vapor.perception.observation import network_inputs
 
 SHIPPED_MODELS = Path(__file__).resolve().parents[2] / "data" / "models"
@@ -90,8 +90,8 @@ def bench_scorer(config, reencode: bool = False) -> VaporScorer:
     """A vapor scorer for speed measurements: the shipped model if there is one, else freshly initialised
     paper-sized networks (the speed of a tick does not depend on the weights)."""
     from spot_vapor.config import to_dict
-    from spot_vapor.learning.model_file import LoadedModel
-    from spot_vapor.learning.networks import ActionFrame, PolicyHead, TwinCritic, Variant
+    from spot_vapor.models.model_file import LoadedModel
+    from spot_vapor.models.networks import ActionFrame, PolicyHead, TwinCritic, Variant
 
     cls = ReencodingVaporScorer if reencode else VaporScorer
     path = shipped_model_path("vapor")

@@ -1,7 +1,7 @@
 """The `vapor` scorer on an exported critic (a `.onnx` file from `spot-vapor export`), run by onnxruntime: no torch.
 
 The same contract as scorers/vapor.VaporScorer: the state encoded once, all K candidates scored in one call, (K,)
-Q_min, higher is better. The graph (learning/onnx_export.py) normalises the physical candidates itself. One thread,
+Q_min, higher is better. The graph (models/onnx_export.py) normalises the physical candidates itself. One thread,
 as the tick is measured (`spot-vapor bench tick`: tick_vapor_onnx_ms beside tick_vapor_ms).
 
 A file that is not such a graph is a ConfigError naming it: unreadable, not exported by spot-vapor (no metadata),
@@ -20,7 +20,7 @@ from spot_vapor.config import ConfigError
 from spot_vapor.control.scorers.model_checks import check_vapor_model, vapor_ablation
 from spot_vapor.perception.observation import network_inputs
 
-# The graph's contract; learning/onnx_export.py writes it.
+# The graph's contract; models/onnx_export.py writes it.
 ONNX_CRITIC_FORMAT = "spot-vapor-critic-onnx/1"
 INPUTS = ("maps", "stability", "candidates")
 OUTPUT = "q"

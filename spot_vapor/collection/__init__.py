@@ -1,0 +1,1 @@
+"""Data collection in simulation: the random wanderer, the skilled operator and the collect driver."""

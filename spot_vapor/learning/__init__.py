@@ -1,1 +1,0 @@
-"""Raw logs -> goal-conditioned datasets -> CQL-SAC / IQL / BC -> checkpoints and exported critics."""
