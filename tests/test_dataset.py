@@ -9,8 +9,8 @@ import torch
 
 from spot_vapor.config import load_config, to_dict
 from spot_vapor.core.types import RobotState
-from spot_vapor.datasets.dataset import (DatasetBuildWarning, DatasetError, OfflineDataset, build_dataset,
-                                         default_action_scale)
+from spot_vapor.datasets.build import DatasetBuildWarning, build_dataset, default_action_scale
+from spot_vapor.datasets.dataset import DatasetError, OfflineDataset
 from spot_vapor.datasets.rawlog import LogTick, RawLogWriter
 from spot_vapor.datasets.rewards import neighbourhood_masks, total_reward
 from spot_vapor.perception.costmaps import goal_maps

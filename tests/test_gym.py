@@ -18,7 +18,7 @@ from gymnasium.utils.env_checker import check_env
 import spot_vapor  # noqa: F401  (registers SpotVapor-v0: Gymnasium is imported above)
 from spot_vapor.config import load_config, to_dict
 from spot_vapor.gym.env import load_env_world
-from spot_vapor.datasets.dataset import default_action_scale, episodes_from_log
+from spot_vapor.datasets.build import default_action_scale, episodes_from_log
 from spot_vapor.datasets.rawlog import LogTick, RawLogWriter, read_rawlog
 from spot_vapor.perception.stability import load_stability_model
 from spot_vapor.sim.world import Goal

@@ -353,7 +353,7 @@ def test_perception_loads_the_model_named_in_the_config(tmp_path):
 
 def test_stability_is_higher_turning_in_vines_than_on_bare_ground():
     pytest.importorskip("spot_vapor.sim.vegetation")
-    from spot_vapor.perception.stability import drive_and_record
+    from spot_vapor.collection.stability_fit import drive_and_record
 
     model = load_stability_model()            # the shipped model, as deployment uses it
     walk_then_turn = ((0.4, 0.0, 0.0, 1.5), (0.3, 0.0, 0.6, 3.0))

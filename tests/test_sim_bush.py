@@ -37,7 +37,8 @@ def test_turning_inside_bushes_entraps_while_pushing_straight_gets_on():
 
 def test_bush_entanglement_raises_stability_above_bare_ground_with_the_shipped_pca():
     from spot_vapor.config.perception import PerceptionConfig
-    from spot_vapor.perception.stability import drive_and_record, load_stability_model, stability_series
+    from spot_vapor.collection.stability_fit import drive_and_record
+    from spot_vapor.perception.stability import load_stability_model, stability_series
 
     model = load_stability_model()
     window = PerceptionConfig().stability_window

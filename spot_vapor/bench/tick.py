@@ -37,7 +37,7 @@ from spot_vapor.perception.observation import Perception
 def _vapor_bench_scorer(config, reencode: bool):
     """The critic: the shipped model if present, else untrained paper-sized networks (same speed). ``reencode``
     runs the encoder once per candidate, as the official code did, for tick_vapor_reencode_ms."""
-    from spot_vapor.control.scorers.vapor import bench_scorer
+    from spot_vapor.bench.models import bench_scorer
 
     return bench_scorer(config, reencode=reencode)
 

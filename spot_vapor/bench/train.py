@@ -25,8 +25,10 @@ import numpy as np
 import torch
 
 from spot_vapor.config import load_config
-from spot_vapor.datasets.dataset import Batch, default_action_scale
-from spot_vapor.models.networks import ActionFrame, MapEncoder
+from spot_vapor.datasets.build import default_action_scale
+from spot_vapor.datasets.dataset import Batch
+from spot_vapor.bench.models import ReencodingCQLSAC
+from spot_vapor.models.networks import ActionFrame, MapEncoder, Variant
 from spot_vapor.training.trainer import cpu_has_bfloat16_kernels, make_algorithm
 
 BATCH_SIZE = 256
@@ -90,7 +92,7 @@ def score_speed(config, repeats: int, candidates: int = 256) -> dict:
     """Median ms of VaporScorer.score (encode once) and score_reencoded over ``candidates`` candidates, 1 thread."""
     from types import SimpleNamespace
 
-    from spot_vapor.control.scorers.vapor import bench_scorer
+    from spot_vapor.bench.models import bench_scorer
 
     torch.set_num_threads(1)
     scorer = bench_scorer(config)
@@ -138,7 +140,9 @@ def run(quick: bool = False) -> dict:
     result["cql_update_gflop"] = update_gflop(plain, batch)
     result["sgemm_gflops"] = sgemm_gflops(THREADS)
     result["cql_updates_per_s_at_sgemm_peak"] = result["sgemm_gflops"] / result["cql_update_gflop"]
-    reencode = make_algorithm("cql-sac", "none", n, learning, reencode_per_action=True, frame=frame)
+    torch.manual_seed(0)        # make_algorithm's seeding, for the same initial weights
+    reencode = ReencodingCQLSAC(n, learning.network, Variant.from_ablation("none"), learning.cql, learning.gamma,
+                                frame=frame)
     result["cql_updates_per_s_reencode"] = updates_per_s(reencode, batch, 1 if quick else 2, warmup=0 if quick else 1)
     result["cql_reencode_slowdown"] = result["cql_updates_per_s"] / result["cql_updates_per_s_reencode"]
     bf16 = make_algorithm("cql-sac", "none", n, learning, frame=frame)

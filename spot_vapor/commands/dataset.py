@@ -50,7 +50,8 @@ def main(args) -> int:
     config = load_config(args.config, overrides, {EPISODES_KEY: "--episodes-per-run"})
     seed = config.seed if args.seed is None else args.seed
     from spot_vapor.gym import minari_dataset  # torch: after the checks
-    from spot_vapor.datasets.dataset import DatasetBuildWarning, assemble_dataset, find_logs, save_dataset
+    from spot_vapor.datasets.build import DatasetBuildWarning, assemble_dataset, find_logs
+    from spot_vapor.datasets.dataset import save_dataset
 
     if args.format == "minari":
         minari_dataset.require_minari("--format")

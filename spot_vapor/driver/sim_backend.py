@@ -112,22 +112,16 @@ class SimBackend(BackendBase):
         self.vegetation = VegetationField(c, self.robot, self.plants, self.scene, self.config.vegetation,
                                           np.random.default_rng(veg_seed), gui=self.visuals)
         self.vegetation.update_activation(self.world.start.x, self.world.start.y, self.world.start.yaw)
-        try:
-            from spot_vapor.sim.lidar import Lidar
-        except ImportError:  # the LiDAR module is another part; without it the backend has no scans
-            self.lidar = None
-        else:
-            self.lidar = Lidar(c, self.config.lidar, np.random.default_rng(lidar_seed))
-            from spot_vapor.sim.lidar_occupancy import OccupancyGrid
+        from spot_vapor.sim.lidar import Lidar
+        from spot_vapor.sim.lidar_occupancy import OccupancyGrid
+        from spot_vapor.sim.ray_prisms import PrismSet
 
-            # Rays that can only meet the ground are computed, not cast; the scan is the same (docs/lidar.md).
-            self.lidar.set_occupancy(OccupancyGrid.from_plants(self.plants, self.config.vegetation),
-                                     self.scene.ground)
-            from spot_vapor.sim.ray_prisms import PrismSet
-
-            # Every ray-visible body besides the ground is an upright prism mesh: rays are answered in numpy
-            # (sim/ray_prisms.py), the same as Bullet's; the cull above serves the sweeps it cannot answer.
-            self.lidar.set_prisms(PrismSet(self.scene.prisms), self.scene.ground)
+        self.lidar = Lidar(c, self.config.lidar, np.random.default_rng(lidar_seed))
+        # Rays that can only meet the ground are computed, not cast; the scan is the same (docs/lidar.md).
+        self.lidar.set_occupancy(OccupancyGrid.from_plants(self.plants, self.config.vegetation), self.scene.ground)
+        # Every ray-visible body besides the ground is an upright prism mesh: rays are answered in numpy
+        # (sim/ray_prisms.py), the same as Bullet's; the cull above serves the sweeps it cannot answer.
+        self.lidar.set_prisms(PrismSet(self.scene.prisms), self.scene.ground)
         self.command = VelocityCommand(self.config.locomotion)
         self.body_offset = BodyOffsetServo()
         self._last_setpoint = np.zeros(3)

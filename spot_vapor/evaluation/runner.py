@@ -21,7 +21,6 @@ import time
 import traceback
 from collections import Counter
 from contextlib import closing
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -265,6 +264,3 @@ def _run_in_processes(specs, config, finished: _Finished, workers: int, trial_ti
                 proc.kill()
             proc.join(5)
 
-
-def spec_dict(spec: TrialSpec) -> dict:
-    return asdict(spec)

@@ -28,7 +28,7 @@ import torch
 
 from spot_vapor.core.atomic import atomic_file
 from spot_vapor.config import ConfigError
-from spot_vapor.control.scorers.vapor_onnx import INPUTS, ONNX_CRITIC_FORMAT, OUTPUT
+from spot_vapor.models.onnx_format import INPUTS, ONNX_CRITIC_FORMAT, OUTPUT
 from spot_vapor.models.model_file import LoadedModel
 
 OPSET = 17                       # GridSample (the action path) needs 16

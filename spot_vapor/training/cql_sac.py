@@ -8,8 +8,7 @@ at ``cql_target_action_gap``.
 
 What differs from CORL, and why: the states are images, so the twin critics share one state encoder and the policy
 reads its features detached (SAC-AE / DrQ style); every network's encoder runs once per state and is broadcast over
-all 1 + 3 N actions per state. ``reencode_per_action=True`` runs the encoder again for every (state, action) pair
-the way the official VAPOR code did - identical maths, only for the speed comparison in ``spot-vapor bench train``.
+all 1 + 3 N actions per state (bench/models.py has the official code's per-pair encoding, for `bench train`).
 """
 
 from __future__ import annotations
@@ -28,9 +27,9 @@ class CQLSAC(Algorithm):
     name = "cql-sac"
 
     def __init__(self, map_size: int, network: NetworkConfig, variant: Variant, config: CQLConfig, gamma: float,
-                 device="cpu", seed: int = 0, reencode_per_action: bool = False, frame: ActionFrame | None = None):
+                 device="cpu", seed: int = 0, frame: ActionFrame | None = None):
         super().__init__(device, seed)
-        self.config, self.gamma, self.reencode = config, gamma, reencode_per_action
+        self.config, self.gamma = config, gamma
         self.target_entropy = -float(ACTION_DIM) if config.target_entropy is None else config.target_entropy
         self.critic = TwinCritic(map_size, network, variant, frame=frame).to(self.device)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
@@ -47,13 +46,8 @@ class CQLSAC(Algorithm):
         }
 
     def _q(self, critic: TwinCritic, features, maps, prop, actions):
-        """Both heads' Q at actions (B, K, 3) -> (2, B, K), from shared features or re-encoding per action."""
-        if not self.reencode:
-            return critic.q_all(features, actions, maps)
-        b, k = actions.shape[:2]
-        rep_maps = maps.repeat_interleave(k, 0)
-        rep_features = critic.encode(rep_maps, prop.repeat_interleave(k, 0))
-        return critic.q_all(rep_features, actions.reshape(b * k, 1, ACTION_DIM), rep_maps).reshape(-1, b, k)
+        """Both heads' Q at actions (B, K, 3) -> (2, B, K), from the states' shared features."""
+        return critic.q_all(features, actions, maps)
 
     def update(self, batch) -> dict[str, float]:
         cfg = self.config

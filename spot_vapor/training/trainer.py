@@ -53,7 +53,7 @@ def cpu_has_bfloat16_kernels() -> bool:
 
 
 def make_algorithm(algo: str, ablation: str, map_size: int, learning: LearningConfig, device="cpu",
-                   seed: int = 0, reencode_per_action: bool = False, frame: ActionFrame | None = None) -> Algorithm:
+                   seed: int = 0, frame: ActionFrame | None = None) -> Algorithm:
     """Build a freshly initialised algorithm; network weights are drawn from torch's global RNG seeded here.
     ``frame``: the dataset's action scale and cell size, needed by a critic with ``network.action_path``."""
     if algo not in ALGORITHMS:
@@ -63,8 +63,7 @@ def make_algorithm(algo: str, ablation: str, map_size: int, learning: LearningCo
     if algo == "cql-sac":
         from spot_vapor.training.cql_sac import CQLSAC
 
-        return CQLSAC(map_size, learning.network, variant, learning.cql, learning.gamma, device, seed,
-                      reencode_per_action=reencode_per_action, frame=frame)
+        return CQLSAC(map_size, learning.network, variant, learning.cql, learning.gamma, device, seed, frame=frame)
     if algo == "iql":
         from spot_vapor.training.iql import IQL
 

@@ -63,13 +63,7 @@ def make_scorer(name: str, config, model_path: str | None = None) -> Scorer:
             raise ConfigError(str(model_path), "", f"only the vapor critics run from ONNX files; {name} needs its "
                                                    f"torch model file (.pt)")
         module_name = ONNX_MODULE
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        if exc.name != module_name:
-            raise
-        raise UnknownScorerError(f"scorer {name!r} is not available in this build ({module_name} is missing)") from None
-    return module.build(name, config, model_path)
+    return importlib.import_module(module_name).build(name, config, model_path)
 
 
 __all__ = ["Scorer", "Policy", "is_policy", "best_index", "make_scorer", "SCORER_NAMES", "UnknownScorerError"]

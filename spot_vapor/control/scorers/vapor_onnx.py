@@ -18,12 +18,8 @@ import numpy as np
 
 from spot_vapor.config import ConfigError
 from spot_vapor.control.scorers.model_checks import check_vapor_model, vapor_ablation
+from spot_vapor.models.onnx_format import INPUTS, ONNX_CRITIC_FORMAT, OUTPUT
 from spot_vapor.perception.observation import network_inputs
-
-# The graph's contract; models/onnx_export.py writes it.
-ONNX_CRITIC_FORMAT = "spot-vapor-critic-onnx/1"
-INPUTS = ("maps", "stability", "candidates")
-OUTPUT = "q"
 
 
 class OnnxCritic:
