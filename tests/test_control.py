@@ -14,7 +14,7 @@ from spot_vapor.control.context import ContextSwitch, a2_mask
 from spot_vapor.control.loop import run_trial
 from spot_vapor.control.safety import Safety
 from spot_vapor.control.scorers import make_scorer, UnknownScorerError
-from spot_vapor.control.scorers.base import best_index
+from spot_vapor.control.scorers.base import Policy, Scorer, best_index
 from spot_vapor.control.arcs import rollout
 from spot_vapor.control.scorers.dwa import DwaScorer
 from spot_vapor.control.telemetry import read_run_log
@@ -388,7 +388,7 @@ class KinematicBackend:
         self.stop()
 
 
-class RandomScores:
+class RandomScores(Scorer):
     """Random scores each tick, remembered, so the test knows which candidate the argmax is."""
 
     name = "random"
@@ -569,7 +569,7 @@ def test_a_robot_pressed_into_vegetation_backs_away_and_marks_the_spot():
 
 
 def test_in_the_system_setting_every_method_follows_the_route_and_in_the_local_one_none():
-    class GoalSeen:
+    class GoalSeen(Scorer):
         name = "goal-seen"
 
         def __init__(self):
@@ -602,7 +602,7 @@ def test_in_the_system_setting_every_method_follows_the_route_and_in_the_local_o
 
 
 def test_a_method_that_chooses_to_stand_still_is_counted_as_freezing():
-    class StandStill:
+    class StandStill(Scorer):
         name = "stand"
 
         def score(self, o, candidates):
@@ -633,7 +633,7 @@ def test_no_planner_method_leaves_the_geofence_even_for_a_goal_beyond_it():
 
 
 def test_loop_policy_action_is_clipped_to_limits_not_window():
-    class Policy:
+    class Bang(Policy):
         name = "bang"
 
         def score(self, o, c):
@@ -643,7 +643,7 @@ def test_loop_policy_action_is_clipped_to_limits_not_window():
             return np.array([3.0, 0.0, -3.0])
 
     be = KinematicBackend()
-    res = run_trial(be, (50.0, 0.0), Policy(), config(), time_limit_s=0.5, handle_signals=False)
+    res = run_trial(be, (50.0, 0.0), Bang(), config(), time_limit_s=0.5, handle_signals=False)
     assert be.sent[1][1:] == pytest.approx((0.7, 0.0, -0.7))
     assert set(res.modes) <= {"policy", "stopped"} and res.mode_switches == 0
 
@@ -667,7 +667,7 @@ def test_sigint_and_sigterm_stop_the_robot_cleanly(signum):
 
 
 def test_a_scorer_exception_still_stops_the_robot(tmp_path):
-    class Broken:
+    class Broken(Scorer):
         name = "broken"
 
         def score(self, o, c):

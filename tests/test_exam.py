@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from spot_vapor.config import load_config
+from spot_vapor.control.scorers.base import Scorer
 from spot_vapor.evaluation import exam
 from spot_vapor.sim.world import expand_world
 
@@ -31,7 +32,7 @@ def test_each_kind_of_situation_puts_its_terrain_in_front_of_the_robot():
         exam.situation_world("swamp", rng, 0)
 
 
-class StandStill:
+class StandStill(Scorer):
     """Prefers zero velocity whatever it sees: the freezing the exam must charge for."""
 
     name = "stand"

@@ -50,7 +50,7 @@ from spot_vapor.control.outcome import EndChecks, EntrapmentDetector, path_lengt
 from spot_vapor.control.recovery import Recovery
 from spot_vapor.control.route import RoutePlanner
 from spot_vapor.control.safety import Safety, StopSignals, observation_is_finite
-from spot_vapor.control.scorers.base import best_index, is_policy
+from spot_vapor.control.scorers.base import best_index, check_scorer, is_policy
 from spot_vapor.control.telemetry import RunLog, jsonable
 from spot_vapor.control.window import Planner, clip_to_limits
 from spot_vapor.core.types import BackendError
@@ -184,7 +184,23 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
         geofence: the site's boundary (its frame "start" is the goal's "relative"); None with a world: the world's
             bounds; None without one: no fence.
     """
-    ctl = config.control
+    goal, goal_frame, geofence = _checked_goal(goal, goal_frame, world, setting, geofence)
+    trial = Trial(backend, goal, check_scorer(scorer), config, goal_frame=goal_frame, world=world,
+                  log_dir=log_dir, log_name=log_name, perception=perception, seed=seed, setting=setting,
+                  geofence=geofence, time_limit_s=time_limit_s,
+                  signals=stop_request or StopSignals(install=handle_signals))
+    try:
+        with trial.signals:
+            if trial.start(stand):
+                while trial.tick():
+                    pass
+    finally:
+        trial.stop_robot()
+    return trial.report(plot)
+
+
+def _checked_goal(goal, goal_frame: str, world, setting: str, geofence):
+    """The goal, its frame and the geofence run_trial uses, or a ValueError naming the argument that is wrong."""
     if goal_frame not in ("relative", "world", "odom"):
         raise ValueError(f"goal_frame must be relative, world or odom, got {goal_frame!r}")
     if setting not in SETTINGS:
@@ -199,225 +215,338 @@ def run_trial(backend, goal, scorer, config, *, goal_frame: str = "relative", wo
         goal, goal_frame = (world.goal.x, world.goal.y), "world"
     if goal_frame == "world" and world is None:
         raise ValueError("goal_frame='world' needs a world")
-    tolerance = world.goal.tolerance if world is not None else ctl.goal_tolerance_m
-    limit_s = time_limit_s if time_limit_s is not None else (world.time_limit_s if world is not None else ctl.time_limit_s)
+    return goal, goal_frame, geofence
 
-    perception = perception or default_perception(config)
-    planner = Planner(ctl, config.perception.cell_size_m)
-    context = ContextSwitch(ctl.context, config.perception.cell_size_m)
-    route = RoutePlanner(ctl.route)
-    recovery = Recovery(ctl.recovery, 1.0 / ctl.rate_hz, config.perception.robot_box)
-    safety = Safety(ctl)
-    end_checks = EndChecks(tolerance, limit_s, world.bounds if world is not None else None,
-                           EntrapmentDetector(window_s=ctl.entrapment_window_s))
-    policy = is_policy(scorer)
-    planning_mode = getattr(scorer, "planning_mode", "context")
-    follows_route = setting == "system"
-    if hasattr(scorer, "reset"):
+
+@dataclass
+class Frames:
+    """Where the trial's poses live (module docstring, "Frames"): ``anchor`` maps odom to the reporting frame (the
+    world frame with a world, else odom itself); the goal in odom and in the reporting frame; the start position;
+    the geofence in odom."""
+
+    odom0: tuple[float, float, float]
+    anchor: tuple[float, float, float]
+    goal_odom: tuple[float, float]
+    goal_xy: tuple[float, float]
+    start_xy: tuple[float, float]
+    fence_odom: Geofence | None
+
+    @classmethod
+    def at_start(cls, first, world, goal, goal_frame: str, geofence: Geofence | None) -> "Frames":
+        odom0 = (first.x, first.y, first.yaw)
+        if world is not None:
+            anchor = compose((world.start.x, world.start.y, world.start.yaw), inverse(odom0))
+        else:
+            anchor = (0.0, 0.0, 0.0)
+        if goal_frame == "relative":
+            goal_odom = compose(odom0, (goal[0], goal[1], 0.0))[:2]
+        elif goal_frame == "world":
+            goal_odom = compose(inverse(anchor), (goal[0], goal[1], 0.0))[:2]
+        else:
+            goal_odom = (float(goal[0]), float(goal[1]))
+        fence_odom = None
+        if geofence is not None:
+            to_odom = {"start": odom0, "world": inverse(anchor), "odom": (0.0, 0.0, 0.0)}[geofence.frame]
+            fence_odom = geofence.transformed(to_odom, "odom")
+        goal_xy = compose(anchor, (goal_odom[0], goal_odom[1], 0.0))[:2]
+        return cls(odom0, anchor, goal_odom, goal_xy, compose(anchor, odom0)[:2], fence_odom)
+
+    def to_frame(self, pose):
+        """An odom pose (x, y, yaw) in the reporting frame."""
+        return compose(self.anchor, pose)
+
+
+@dataclass
+class Decision:
+    """What one tick decided before safety: the command, its mode, a safety problem if any (safety.py), and what
+    the telemetry records of how it came about."""
+
+    chosen: np.ndarray
+    mode: str = "stopped"
+    problem: str | None = None
+    subgoal: tuple[float, float] | None = None
+    context: object = None                 # the eq. 11 decision (context.py), None when the tick stopped early
+    best_score: float | None = None
+    candidates: int = 0
+    ms: dict = field(default_factory=lambda: {"route": None, "perception": None, "plan": None, "score": None})
+
+
+class Trial:
+    """One trial's components and running record. ``run_trial`` is the sequence: start, tick until the trial
+    ends, stop the robot, report. Each tick: sense -> end checks -> decide (route, perceive, select, recover) ->
+    safety -> actuate -> record -> pace."""
+
+    def __init__(self, backend, goal, scorer, config, *, goal_frame, world, log_dir, log_name, perception, seed,
+                 setting, geofence, time_limit_s, signals):
+        ctl = self.ctl = config.control
+        self.backend, self.goal, self.scorer, self.config = backend, goal, scorer, config
+        self.goal_frame, self.world, self.seed, self.setting, self.geofence = goal_frame, world, seed, setting, geofence
+        self.tolerance = world.goal.tolerance if world is not None else ctl.goal_tolerance_m
+        self.limit_s = time_limit_s if time_limit_s is not None else (
+            world.time_limit_s if world is not None else ctl.time_limit_s)
+
+        self.perception = perception or default_perception(config)
+        self.planner = Planner(ctl, config.perception.cell_size_m)
+        self.context = ContextSwitch(ctl.context, config.perception.cell_size_m)
+        self.route = RoutePlanner(ctl.route)
+        self.recovery = Recovery(ctl.recovery, 1.0 / ctl.rate_hz, config.perception.robot_box)
+        self.safety = Safety(ctl)
+        self.end_checks = EndChecks(self.tolerance, self.limit_s, world.bounds if world is not None else None,
+                                    EntrapmentDetector(window_s=ctl.entrapment_window_s))
+        self.policy = is_policy(scorer)
+        self.follows_route = setting == "system"
         scorer.reset()
-    period = 1.0 / ctl.rate_hz
-    name = log_name or f"run-{getattr(scorer, 'name', 'scorer')}" + (f"-seed{seed}" if seed is not None else "")
-    runlog = RunLog(log_dir, name)
-    signals = stop_request or StopSignals(install=handle_signals)
+        self.period = 1.0 / ctl.rate_hz
+        name = log_name or f"run-{scorer.name}" + (f"-seed{seed}" if seed is not None else "")
+        self.runlog = RunLog(log_dir, name)
+        self.signals = signals
 
-    trajectory, modes, currents, scorer_ms, tick_ms = [], [], [], [], []
-    safety_stops: dict[str, int] = {}
-    mode_switches, last_holonomic = 0, None
-    hold: HeldDecision | None = None
-    outcome, message = None, ""
-    command = np.zeros(3)
-    start_xy = goal_xy = (math.nan, math.nan)
-    goal_distance = math.nan
-    t_start = math.nan
-    ticks = frozen_ticks = 0
-    try:
-        with signals:
-            try:
-                if stand:
-                    backend.stand()
-                first = backend.read_state()
-            except BackendError as exc:
-                outcome, message = "error", str(exc)
-                first = None
-            if first is not None:
-                odom0 = (first.x, first.y, first.yaw)
-                # to_frame: odom pose -> reporting frame (world if known, else odom itself).
-                if world is not None:
-                    anchor = compose((world.start.x, world.start.y, world.start.yaw), inverse(odom0))
-                else:
-                    anchor = (0.0, 0.0, 0.0)
-                to_frame = lambda p: compose(anchor, p)  # noqa: E731
-                if goal_frame == "relative":
-                    goal_odom = compose(odom0, (goal[0], goal[1], 0.0))[:2]
-                elif goal_frame == "world":
-                    goal_odom = compose(inverse(anchor), (goal[0], goal[1], 0.0))[:2]
-                else:
-                    goal_odom = (float(goal[0]), float(goal[1]))
-                goal_xy = to_frame((goal_odom[0], goal_odom[1], 0.0))[:2]
-                start_xy = to_frame(odom0)[:2]
-                fence_odom = None
-                if geofence is not None:
-                    to_odom = {"start": odom0, "world": inverse(anchor), "odom": (0.0, 0.0, 0.0)}[geofence.frame]
-                    fence_odom = geofence.transformed(to_odom, "odom")
-                perception.reset(goal_odom, odom0[:2], fence_odom)
-                context.reset()
-                runlog.header(config=to_dict(config), world=_world_info(world), seed=seed,
-                              scorer={"name": getattr(scorer, "name", type(scorer).__name__),
-                                      **(scorer.info() if hasattr(scorer, "info") else {})},
-                              backend=getattr(backend, "name", type(backend).__name__),
-                              goal={"frame": goal_frame, "given": list(goal), "odom": list(goal_odom),
-                                    "reporting": list(goal_xy), "tolerance_m": tolerance},
-                              time_limit_s=limit_s, rate_hz=ctl.rate_hz, setting=setting,
-                              geofence=None if geofence is None else {"frame": geofence.frame,
-                                                                      "polygon": geofence.polygon.tolist()})
-                t_start = backend.now()
-                next_t = t_start
-            while outcome is None:
-                tick_begin = time.perf_counter()
-                if signals.requested:
-                    outcome, message = "stopped", f"stopped by {signals.requested}"
-                    break
-                try:
-                    state = backend.read_state()
-                    scan = backend.read_scan()
-                    now = backend.now()
-                except BackendError as exc:
-                    outcome, message = "error", str(exc)
-                    break
-                elapsed = now - t_start
-                pose = to_frame((state.x, state.y, state.yaw))
-                if state.is_finite():
-                    trajectory.append(pose[:2])
-                    currents.append(state.battery_current_a)
-                    goal_distance = math.hypot(goal_xy[0] - pose[0], goal_xy[1] - pose[1])
+        self.trajectory, self.modes, self.currents, self.scorer_ms, self.tick_ms = [], [], [], [], []
+        self.safety_stops: dict[str, int] = {}
+        self.mode_switches, self.last_holonomic = 0, None
+        self.hold: HeldDecision | None = None
+        self.outcome, self.message = None, ""
+        self.command = np.zeros(3)               # what the robot is executing: the command sent last tick
+        self.frames: Frames | None = None
+        self.goal_distance = math.nan
+        self.t_start = self.next_t = math.nan
+        self.ticks = self.frozen_ticks = 0
 
-                # End checks (order documented in the module docstring).
-                ended = end_checks.check(state, pose, goal_distance, command, elapsed)
-                if ended is not None:
-                    outcome, message = ended
-                    break
+    # -- start and stop -------------------------------------------------------------------------------------------
 
-                problem = safety.input_problem(state, scan, now)
-                ms = {"route": None, "perception": None, "plan": None, "score": None}
-                subgoal = None
-                decision, best_score, n_candidates, mode = None, None, 0, "stopped"
-                chosen = np.zeros(3)
-                if problem is None or problem not in ("nonfinite_state", "no_state"):
-                    t0 = time.perf_counter()
-                    subgoal = route.subgoal(perception.memory, state.x, state.y, goal_odom, now) \
-                        if follows_route else goal_odom
-                    ms["route"] = (time.perf_counter() - t0) * 1e3
-                    t0 = time.perf_counter()
-                    obs = perception.observe(state, scan, goal_xy=subgoal)
-                    ms["perception"] = (time.perf_counter() - t0) * 1e3
-                    if problem is None and not observation_is_finite(obs):
-                        problem = "nonfinite_observation"
-                    if problem is None:
-                        t0 = time.perf_counter()
-                        decision = context.update(obs)
-                        holonomic = plans_holonomic(planning_mode, decision)
-                        if hold is not None and hold.still_valid(elapsed, holonomic, obs, planner, policy):
-                            chosen, mode = hold.command.copy(), hold.mode   # mid-step: keep the decision
-                        elif policy:
-                            ms["plan"] = (time.perf_counter() - t0) * 1e3
-                            t0 = time.perf_counter()
-                            chosen = clip_to_limits(scorer.act(obs), ctl)
-                            ms["score"] = (time.perf_counter() - t0) * 1e3
-                            mode = "policy"
-                        else:
-                            candidates = planner.plan(obs, command, holonomic)
-                            ms["plan"] = (time.perf_counter() - t0) * 1e3
-                            t0 = time.perf_counter()
-                            scores = scorer.score(obs, candidates)
-                            ms["score"] = (time.perf_counter() - t0) * 1e3
-                            n_candidates = len(candidates)
-                            index = best_index(scores)
-                            if index is None:
-                                problem = "nonfinite_scores"
-                            else:
-                                chosen = candidates[index].astype(np.float64)
-                                best_score = float(np.asarray(scores).reshape(-1)[index])
-                                mode = "holonomic" if holonomic else "nonholonomic"
-                                if last_holonomic is not None and holonomic != last_holonomic:
-                                    mode_switches += 1
-                                last_holonomic = holonomic
-                        if ms["score"] is not None:
-                            scorer_ms.append(ms["score"])
-                            hold = HeldDecision(chosen.copy(), mode, holonomic, elapsed + ctl.decision_period_s)
-                        rescue = recovery.update(now, state, command, obs, planner, perception.memory, route)
-                        if rescue is not None:
-                            chosen, mode, hold = rescue, "recovery", None
-                if problem is not None:
-                    hold = None         # after any stop, decide afresh
-                sent, reason = safety.filter(chosen, problem)
-                if reason is not None:
-                    mode = "stopped"
-                    safety_stops[reason] = safety_stops.get(reason, 0) + 1
-                try:
-                    backend.send_velocity(float(sent[0]), float(sent[1]), float(sent[2]), ctl.command_duration_s)
-                except BackendError as exc:
-                    outcome, message = "error", str(exc)
-                    break
-                command = sent
-                modes.append(mode)
-                ticks += 1
-                if mode in ("holonomic", "nonholonomic", "policy") and np.all(np.abs(sent) < FREEZE_SPEED):
-                    frozen_ticks += 1
-                tick_ms.append((time.perf_counter() - tick_begin) * 1e3)
-                runlog.write({
-                    "type": "tick", "tick": ticks, "t": elapsed, "x": pose[0], "y": pose[1], "yaw": pose[2],
-                    "v": [state.vx, state.vy, state.wz], "current_a": state.battery_current_a,
-                    "cmd": sent, "mode": mode, "condition": decision.condition if decision else None,
-                    "stability_norm": decision.stability_norm if decision else None,
-                    "intensity_fraction": decision.intensity_fraction if decision else None,
-                    "score": best_score, "candidates": n_candidates, "safety": reason,
-                    "subgoal": list(to_frame((subgoal[0], subgoal[1], 0.0))[:2]) if subgoal is not None else None,
-                    "ms": {**ms, "tick": tick_ms[-1]},
-                })
-                next_t += period
-                delay = next_t - backend.now()
-                if delay > 0:
-                    backend.sleep(delay)
-                else:
-                    next_t = backend.now()  # overran: do not try to catch up with a burst of ticks
-    finally:
+    def start(self, stand: bool) -> bool:
+        """Stand, read the first state, fix the frames, reset perception and write the telemetry header. False
+        (outcome "error") when the backend fails."""
         try:
-            backend.stop()
+            if stand:
+                self.backend.stand()
+            first = self.backend.read_state()
+        except BackendError as exc:
+            self.outcome, self.message = "error", str(exc)
+            return False
+        f = self.frames = Frames.at_start(first, self.world, self.goal, self.goal_frame, self.geofence)
+        self.perception.reset(f.goal_odom, f.odom0[:2], f.fence_odom)
+        self.context.reset()
+        geofence = self.geofence
+        self.runlog.header(config=to_dict(self.config), world=_world_info(self.world), seed=self.seed,
+                           scorer={"name": self.scorer.name, **self.scorer.info()},
+                           backend=getattr(self.backend, "name", type(self.backend).__name__),
+                           goal={"frame": self.goal_frame, "given": list(self.goal), "odom": list(f.goal_odom),
+                                 "reporting": list(f.goal_xy), "tolerance_m": self.tolerance},
+                           time_limit_s=self.limit_s, rate_hz=self.ctl.rate_hz, setting=self.setting,
+                           geofence=None if geofence is None else {"frame": geofence.frame,
+                                                                   "polygon": geofence.polygon.tolist()})
+        self.t_start = self.next_t = self.backend.now()
+        return True
+
+    def stop_robot(self) -> None:
+        """Every exit path: stop the robot. A stop that fails is in the message (and an error outcome if there was
+        none); an exception propagating from a tick (a scorer bug) is logged as an error before it goes on."""
+        try:
+            self.backend.stop()
         except BackendError as exc:  # the robot may already be gone; the user hears it in the message
-            message = (message + "; " if message else "") + f"stop failed: {exc}"
-            if outcome is None:
-                outcome = "error"
-        if outcome is None:  # an exception is propagating (a scorer bug): the log says so, then it propagates
-            runlog.write({"type": "result", "outcome": "error", "message": "aborted by an exception", "ticks": ticks})
-            runlog.close()
+            self.message = (self.message + "; " if self.message else "") + f"stop failed: {exc}"
+            if self.outcome is None:
+                self.outcome = "error"
+        if self.outcome is None:  # an exception is propagating: the log says so, then it propagates
+            self.runlog.write({"type": "result", "outcome": "error", "message": "aborted by an exception",
+                               "ticks": self.ticks})
+            self.runlog.close()
 
-    xy = np.asarray(trajectory, dtype=np.float64).reshape(-1, 2)
-    straight = math.hypot(goal_xy[0] - start_xy[0], goal_xy[1] - start_xy[1])
-    length = path_length(xy)
-    elapsed_total = (backend_now_safe(backend) - t_start) if math.isfinite(t_start) else 0.0
-    result = TrialResult(
-        outcome=outcome, time_s=float(elapsed_total), path_length_m=length,
-        normalized_path_length=length / straight if straight > 0 else math.nan,
-        mean_current_a=float(np.mean(currents)) if currents else math.nan,
-        mode_switches=mode_switches, trajectory=xy, modes=modes, scorer_ms=scorer_ms, tick_ms=tick_ms,
-        message=message, scorer=getattr(scorer, "name", ""), goal_xy=tuple(goal_xy), start_xy=tuple(start_xy),
-        final_goal_distance_m=goal_distance, ticks=ticks, recoveries=recovery.count, safety_stops=safety_stops,
-        freezing_fraction=frozen_ticks / ticks if ticks else math.nan,
-        log_path=str(runlog.path) if runlog.path else None,
-        route=np.array([to_frame((x, y, 0.0))[:2] for x, y in route.path]).reshape(-1, 2)
-        if math.isfinite(t_start) else np.empty((0, 2)))
-    if plot and runlog.path is not None and len(xy):
+    # -- one tick -------------------------------------------------------------------------------------------------
+
+    def tick(self) -> bool:
+        """One control tick; False once the trial has an outcome."""
+        tick_begin = time.perf_counter()
+        if self.signals.requested:
+            self.outcome, self.message = "stopped", f"stopped by {self.signals.requested}"
+            return False
+        sensed = self.sense()
+        if sensed is None:
+            return False
+        state, scan, now = sensed
+        elapsed = now - self.t_start
+        pose = self.track(state)
+        ended = self.end_checks.check(state, pose, self.goal_distance, self.command, elapsed)
+        if ended is not None:                     # order documented in the module docstring
+            self.outcome, self.message = ended
+            return False
+        decision = self.decide(state, scan, now, elapsed)
+        sent, reason = self.safety.filter(decision.chosen, decision.problem)
+        if reason is not None:
+            decision.mode = "stopped"
+            self.safety_stops[reason] = self.safety_stops.get(reason, 0) + 1
+        if not self.actuate(sent):
+            return False
+        self.record(tick_begin, elapsed, state, pose, sent, reason, decision)
+        self.pace()
+        return True
+
+    def sense(self):
+        """(state, scan, now) from the backend, or None (outcome "error") when it fails."""
         try:
-            from spot_vapor.control.plot import plot_trajectory
+            return self.backend.read_state(), self.backend.read_scan(), self.backend.now()
+        except BackendError as exc:
+            self.outcome, self.message = "error", str(exc)
+            return None
 
-            png = runlog.stem_path.with_suffix(".png")
-            plot_trajectory(png, result, world)
-            result.plot_path = str(png)
-        except Exception as exc:  # a plot must never hide the outcome
-            log.warning("trajectory plot failed: %s", exc)
-    runlog.write({"type": "result", **result.summary()})
-    runlog.close()
-    return result
+    def track(self, state):
+        """The pose in the reporting frame; a finite state extends the trajectory and the current record and
+        updates the distance to the goal."""
+        pose = self.frames.to_frame((state.x, state.y, state.yaw))
+        if state.is_finite():
+            self.trajectory.append(pose[:2])
+            self.currents.append(state.battery_current_a)
+            goal_xy = self.frames.goal_xy
+            self.goal_distance = math.hypot(goal_xy[0] - pose[0], goal_xy[1] - pose[1])
+        return pose
+
+    def decide(self, state, scan, now: float, elapsed: float) -> Decision:
+        """Route sub-goal -> perceive -> select a command -> recovery, unless the inputs fail safety's checks."""
+        decision = Decision(chosen=np.zeros(3), problem=self.safety.input_problem(state, scan, now))
+        if decision.problem in ("nonfinite_state", "no_state"):
+            self.hold = None                     # after any stop, decide afresh
+            return decision
+        ms = decision.ms
+        t0 = time.perf_counter()
+        goal_odom = self.frames.goal_odom
+        decision.subgoal = self.route.subgoal(self.perception.memory, state.x, state.y, goal_odom, now) \
+            if self.follows_route else goal_odom
+        ms["route"] = (time.perf_counter() - t0) * 1e3
+        t0 = time.perf_counter()
+        obs = self.perception.observe(state, scan, goal_xy=decision.subgoal)
+        ms["perception"] = (time.perf_counter() - t0) * 1e3
+        if decision.problem is None and not observation_is_finite(obs):
+            decision.problem = "nonfinite_observation"
+        if decision.problem is None:
+            self.select(decision, obs, elapsed)
+            self.recover(decision, state, obs, now)
+        if decision.problem is not None:
+            self.hold = None                     # after any stop, decide afresh
+        return decision
+
+    def select(self, decision: Decision, obs, elapsed: float) -> None:
+        """The eq. 11 plane, then the held decision while it lasts, else the policy's action clipped to V_s, else
+        the best-scored candidate of V_s ∩ V_r ∩ V_a (eq. 12's argmax)."""
+        ms = decision.ms
+        t0 = time.perf_counter()
+        decision.context = self.context.update(obs)
+        holonomic = plans_holonomic(self.scorer.planning_mode, decision.context)
+        if self.hold is not None and self.hold.still_valid(elapsed, holonomic, obs, self.planner, self.policy):
+            decision.chosen, decision.mode = self.hold.command.copy(), self.hold.mode   # mid-step: keep it
+            return
+        if self.policy:
+            ms["plan"] = (time.perf_counter() - t0) * 1e3
+            t0 = time.perf_counter()
+            decision.chosen = clip_to_limits(self.scorer.act(obs), self.ctl)
+            ms["score"] = (time.perf_counter() - t0) * 1e3
+            decision.mode = "policy"
+        else:
+            candidates = self.planner.plan(obs, self.command, holonomic)
+            ms["plan"] = (time.perf_counter() - t0) * 1e3
+            t0 = time.perf_counter()
+            scores = self.scorer.score(obs, candidates)
+            ms["score"] = (time.perf_counter() - t0) * 1e3
+            decision.candidates = len(candidates)
+            index = best_index(scores)
+            if index is None:
+                decision.problem = "nonfinite_scores"
+            else:
+                decision.chosen = candidates[index].astype(np.float64)
+                decision.best_score = float(np.asarray(scores).reshape(-1)[index])
+                decision.mode = "holonomic" if holonomic else "nonholonomic"
+                if self.last_holonomic is not None and holonomic != self.last_holonomic:
+                    self.mode_switches += 1
+                self.last_holonomic = holonomic
+        self.scorer_ms.append(ms["score"])
+        self.hold = HeldDecision(decision.chosen.copy(), decision.mode, holonomic,
+                                 elapsed + self.ctl.decision_period_s)
+
+    def recover(self, decision: Decision, state, obs, now: float) -> None:
+        """When the robot is stuck (recovery.py): mark where in the terrain memory, replan the route, and send the
+        recovery's move instead of the decision."""
+        rescue = self.recovery.update(now, state, self.command, obs, self.planner)
+        if rescue is None:
+            return
+        if rescue.stuck_at is not None:
+            if self.perception.memory is not None:
+                self.perception.memory.mark_stuck(rescue.stuck_at)
+            self.route.replan_now()
+        decision.chosen, decision.mode, self.hold = rescue.command, "recovery", None
+
+    def actuate(self, sent: np.ndarray) -> bool:
+        """Send the command with its short duration; False (outcome "error") when the backend fails."""
+        try:
+            self.backend.send_velocity(float(sent[0]), float(sent[1]), float(sent[2]), self.ctl.command_duration_s)
+        except BackendError as exc:
+            self.outcome, self.message = "error", str(exc)
+            return False
+        self.command = sent
+        return True
+
+    def record(self, tick_begin: float, elapsed: float, state, pose, sent, reason, decision: Decision) -> None:
+        self.modes.append(decision.mode)
+        self.ticks += 1
+        if decision.mode in ("holonomic", "nonholonomic", "policy") and np.all(np.abs(sent) < FREEZE_SPEED):
+            self.frozen_ticks += 1
+        self.tick_ms.append((time.perf_counter() - tick_begin) * 1e3)
+        c, subgoal = decision.context, decision.subgoal
+        self.runlog.write({
+            "type": "tick", "tick": self.ticks, "t": elapsed, "x": pose[0], "y": pose[1], "yaw": pose[2],
+            "v": [state.vx, state.vy, state.wz], "current_a": state.battery_current_a,
+            "cmd": sent, "mode": decision.mode, "condition": c.condition if c else None,
+            "stability_norm": c.stability_norm if c else None,
+            "intensity_fraction": c.intensity_fraction if c else None,
+            "score": decision.best_score, "candidates": decision.candidates, "safety": reason,
+            "subgoal": list(self.frames.to_frame((subgoal[0], subgoal[1], 0.0))[:2]) if subgoal is not None else None,
+            "ms": {**decision.ms, "tick": self.tick_ms[-1]},
+        })
+
+    def pace(self) -> None:
+        """Sleep to the next tick on the backend's clock; an overrun does not try to catch up with a burst."""
+        self.next_t += self.period
+        delay = self.next_t - self.backend.now()
+        if delay > 0:
+            self.backend.sleep(delay)
+        else:
+            self.next_t = self.backend.now()
+
+    # -- the result -----------------------------------------------------------------------------------------------
+
+    def report(self, plot: bool) -> TrialResult:
+        """The TrialResult, its plot (if asked and logging) and the telemetry's result line."""
+        f = self.frames
+        goal_xy, start_xy = (f.goal_xy, f.start_xy) if f is not None else ((math.nan, math.nan),) * 2
+        xy = np.asarray(self.trajectory, dtype=np.float64).reshape(-1, 2)
+        straight = math.hypot(goal_xy[0] - start_xy[0], goal_xy[1] - start_xy[1])
+        length = path_length(xy)
+        started = math.isfinite(self.t_start)
+        elapsed_total = (backend_now_safe(self.backend) - self.t_start) if started else 0.0
+        ticks = self.ticks
+        result = TrialResult(
+            outcome=self.outcome, time_s=float(elapsed_total), path_length_m=length,
+            normalized_path_length=length / straight if straight > 0 else math.nan,
+            mean_current_a=float(np.mean(self.currents)) if self.currents else math.nan,
+            mode_switches=self.mode_switches, trajectory=xy, modes=self.modes, scorer_ms=self.scorer_ms,
+            tick_ms=self.tick_ms, message=self.message, scorer=self.scorer.name, goal_xy=tuple(goal_xy),
+            start_xy=tuple(start_xy), final_goal_distance_m=self.goal_distance, ticks=ticks,
+            recoveries=self.recovery.count, safety_stops=self.safety_stops,
+            freezing_fraction=self.frozen_ticks / ticks if ticks else math.nan,
+            log_path=str(self.runlog.path) if self.runlog.path else None,
+            route=np.array([f.to_frame((x, y, 0.0))[:2] for x, y in self.route.path]).reshape(-1, 2)
+            if started else np.empty((0, 2)))
+        if plot and self.runlog.path is not None and len(xy):
+            try:
+                from spot_vapor.control.plot import plot_trajectory
+
+                png = self.runlog.stem_path.with_suffix(".png")
+                plot_trajectory(png, result, self.world)
+                result.plot_path = str(png)
+            except Exception as exc:  # a plot must never hide the outcome
+                log.warning("trajectory plot failed: %s", exc)
+        self.runlog.write({"type": "result", **result.summary()})
+        self.runlog.close()
+        return result
 
 
 def backend_now_safe(backend) -> float:

@@ -5,23 +5,34 @@ than the entrapment outcome's 10 % of the way (outcome.EntrapmentDetector) the t
 and the critic, seeing the same maps, asks for the same command (scenario 1 and 3 runs sat like that for 70 s). When the StuckDetector (progress.py) fires:
 
 1. the cells just ahead of the body in the direction it was pushing (``mark_depth_m`` deep, Spot's width wide) are
-   marked as stuck in the terrain memory, so the route planner stops leading there (what this run measured, not
-   a cost set for a kind of vegetation);
-2. the route replans at once;
-3. for ``backup_s`` the loop sends a straight move away from that direction (``backup_speed_m_s``): back, or
+   where it got stuck: the loop marks them in the terrain memory, so the route planner stops leading there (what
+   this run measured, not a cost set for a kind of vegetation), and the route replans at once;
+2. for ``backup_s`` the loop sends a straight move away from that direction (``backup_speed_m_s``): back, or
    sideways if backing is not admissible (V_a), or nothing.
 
-Then the planner decides again. ``update`` returns the command to send instead of the planner's while recovering.
+Then the planner decides again. ``update`` returns the Rescue to send instead of the planner's command while
+recovering; recovery itself writes nothing into perception or the route.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from spot_vapor.config.control import RecoveryConfig
 from spot_vapor.control.progress import StuckDetector
+
+
+@dataclass
+class Rescue:
+    """This tick's recovery command (3,) vx, vy, wz, and on the tick the robot was found stuck, ``stuck_at``: (K, 2)
+    odom points of the strip ahead of the body where it got stuck (None on the ticks after)."""
+
+    command: np.ndarray
+    stuck_at: np.ndarray | None = None
+
 
 class Recovery:
     def __init__(self, config: RecoveryConfig, dt_s: float, robot_box):
@@ -37,21 +48,19 @@ class Recovery:
         self.command = np.zeros(3)
         self.count = 0
 
-    def update(self, now_s: float, state, last_command, obs, planner, memory, route) -> np.ndarray | None:
-        """The recovery command for this tick, or None to let the planner drive. ``last_command`` is what the
-        robot has been executing (the command sent last tick)."""
+    def update(self, now_s: float, state, last_command, obs, planner) -> Rescue | None:
+        """The recovery for this tick, or None to let the planner drive. ``last_command`` is what the robot has
+        been executing (the command sent last tick)."""
         if not self.config.enabled:
             return None
         if now_s < self.until_s:
-            return self.command.copy()
+            return Rescue(self.command.copy())
         if not self.detector.update(state.x, state.y, state.yaw, last_command):
             return None
         c = self.config
         push = np.asarray(last_command[:2], dtype=np.float64)
         heading = push / np.linalg.norm(push) if np.linalg.norm(push) > 1e-6 else np.array([1.0, 0.0])
-        if memory is not None:
-            memory.mark_stuck(self._ahead_points(state, heading))
-        route.replan_now()
+        stuck_at = self._ahead_points(state, heading)
         away = -heading * c.backup_speed_m_s
         side = np.array([-heading[1], heading[0]]) * c.backup_speed_m_s
         self.command = np.zeros(3)
@@ -63,7 +72,7 @@ class Recovery:
         self.until_s = now_s + c.backup_s
         self.detector.reset()
         self.count += 1
-        return self.command.copy()
+        return Rescue(self.command.copy(), stuck_at)
 
     def _ahead_points(self, state, heading: np.ndarray) -> np.ndarray:
         """(K, 2) odom points covering the strip ahead of the body in body-frame direction ``heading``."""

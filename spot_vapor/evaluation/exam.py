@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from spot_vapor.control.scorers.base import Scorer
+
 KINDS = ("trunk", "vines", "bush", "grass", "open")
 FAILURE_PENALTY_M = 5.0      # a collision, entrapment or leaving the site costs this much progress
 EXAM_FORMAT = "spot-vapor-exam/1"
@@ -76,7 +78,7 @@ def situation_world(kind: str, rng: np.random.Generator, index: int):
 
 
 @dataclass
-class Branching:
+class Branching(Scorer):
     """The scorer the exam's loop runs (scorers/base.py): stands still for ``warmup_s``, then at the first decision
     has every examined scorer rank the candidates, forks one copy of the simulation per candidate tried, and ends
     the parent's trial; in a copy it sends that copy's candidate once, then scores with ``continuation``."""

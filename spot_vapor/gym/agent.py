@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from spot_vapor.control.context import ContextSwitch, plans_holonomic
-from spot_vapor.control.scorers.base import best_index, is_policy
+from spot_vapor.control.scorers.base import best_index, check_scorer, is_policy
 from spot_vapor.control.window import Planner, clip_to_limits
 
 
@@ -33,7 +33,7 @@ class PlannerAgent:
         from spot_vapor.gym.env import load_env_config
 
         self.config = load_env_config(config)
-        self.scorer = make_scorer(scorer, self.config, model_path) if isinstance(scorer, str) else scorer
+        self.scorer = check_scorer(make_scorer(scorer, self.config, model_path) if isinstance(scorer, str) else scorer)
         ctl, cell = self.config.control, self.config.perception.cell_size_m
         self.planner = Planner(ctl, cell)
         self.context = ContextSwitch(ctl.context, cell)
@@ -41,8 +41,7 @@ class PlannerAgent:
 
     def reset(self) -> None:
         self.context.reset()
-        if hasattr(self.scorer, "reset"):
-            self.scorer.reset()
+        self.scorer.reset()
         self.command = np.zeros(3)
 
     def act(self, observation) -> np.ndarray:
@@ -51,7 +50,7 @@ class PlannerAgent:
         if is_policy(self.scorer):
             self.command = clip_to_limits(self.scorer.act(observation), self.config.control)
             return self.command.copy()
-        holonomic = plans_holonomic(getattr(self.scorer, "planning_mode", "context"), self.context.update(observation))
+        holonomic = plans_holonomic(self.scorer.planning_mode, self.context.update(observation))
         candidates = self.planner.plan(observation, self.command, holonomic)
         index = best_index(self.scorer.score(observation, candidates))
         self.command = np.zeros(3) if index is None else candidates[index].astype(np.float64)

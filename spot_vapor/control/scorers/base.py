@@ -21,12 +21,15 @@ clipped to the velocity limits V_s only — not to the reachable window V_r nor 
 because the paper compares the critic-over-planner against the raw end-to-end policies. ``score`` must still work
 on a Policy (e.g. its critic or -distance to its action) so that tools may compare scorers uniformly.
 
-Optional hooks, called by ``run_trial`` when present:
-- ``reset()`` at the start of every trial (clear recurrent state, caches).
-- ``info() -> dict`` JSON-safe description (checkpoint path, algorithm) written into the telemetry header.
+Every scorer derives from ``Scorer`` (a Policy from ``Policy``), whose lifecycle ``run_trial`` calls in this order
+(after Nav2 DWB's critics):
+- ``reset()`` at the start of every trial (clear recurrent state, caches); the default does nothing.
+- ``info() -> dict`` JSON-safe description (checkpoint path, algorithm), written into the telemetry header; default
+  empty.
+- ``score(obs, candidates)`` (a Policy: ``act(obs)``) at every decision.
 
-Optional attribute ``planning_mode``: "context" (default when absent: the eq. 11 switch picks the plane),
-"nonholonomic" or "holonomic" (always plan in that plane; the classical DWA baseline uses "nonholonomic").
+Attribute ``planning_mode``: "context" (the default: the eq. 11 switch picks the plane), "nonholonomic" or
+"holonomic" (always plan in that plane; the classical DWA baseline uses "nonholonomic").
 
 Every scorer and Policy gets the same goal: the route planner's sub-goal in the ``system`` setting, the goal itself
 in the ``local`` one (control/loop.py).
@@ -36,26 +39,50 @@ Construct scorers through ``spot_vapor.control.scorers.make_scorer(name, config,
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
-
-@runtime_checkable
-class Scorer(Protocol):
-    name: str
-
-    def score(self, obs: Any, candidates: np.ndarray) -> np.ndarray: ...
+PLANNING_MODES = ("context", "nonholonomic", "holonomic")
 
 
-@runtime_checkable
-class Policy(Scorer, Protocol):
-    def act(self, obs: Any) -> np.ndarray: ...
+class Scorer:
+    """Judges the planner's candidates: (K,) scores, higher is better (see the module docstring)."""
+
+    name: str = "scorer"
+    planning_mode: str = "context"
+
+    def reset(self) -> None:
+        """Called at the start of every trial."""
+
+    def info(self) -> dict:
+        """JSON-safe description for the telemetry header."""
+        return {}
+
+    def score(self, obs: Any, candidates: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
 
 
-def is_policy(scorer: Any) -> bool:
+class Policy(Scorer):
+    """An end-to-end policy: the loop drives ``act(obs)`` (3,) vx, vy, wz instead of scoring candidates."""
+
+    def act(self, obs: Any) -> np.ndarray:
+        raise NotImplementedError
+
+
+def is_policy(scorer: Scorer) -> bool:
     """True when the loop should drive ``scorer.act(obs)`` instead of scoring planner candidates."""
-    return callable(getattr(scorer, "act", None))
+    return isinstance(scorer, Policy)
+
+
+def check_scorer(scorer: Any) -> Scorer:
+    """``scorer`` itself, or a TypeError naming what it is instead of a Scorer."""
+    if not isinstance(scorer, Scorer):
+        raise TypeError(f"expected a Scorer (spot_vapor.control.scorers.base), got {type(scorer).__name__}")
+    if scorer.planning_mode not in PLANNING_MODES:
+        raise ValueError(f"{scorer.name}: planning_mode must be one of {', '.join(PLANNING_MODES)}, got "
+                         f"{scorer.planning_mode!r}")
+    return scorer
 
 
 def best_index(scores: np.ndarray) -> int | None:

@@ -26,11 +26,12 @@ from __future__ import annotations
 import numpy as np
 
 from spot_vapor.control.arcs import lookup, obstacle_distance, rollout
+from spot_vapor.control.scorers.base import Scorer
 
 COLLISION_SCORE = -1.0e6
 
 
-class DwaScorer:
+class DwaScorer(Scorer):
     name = "dwa"
 
     def __init__(self, config):

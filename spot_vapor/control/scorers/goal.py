@@ -8,9 +8,10 @@ from __future__ import annotations
 import numpy as np
 
 from spot_vapor.control.arcs import rollout
+from spot_vapor.control.scorers.base import Scorer
 
 
-class GoalScorer:
+class GoalScorer(Scorer):
     name = "goal"
 
     def __init__(self, config):

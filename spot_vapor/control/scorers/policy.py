@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 from spot_vapor.config import ConfigError
+from spot_vapor.control.scorers.base import Policy
 from spot_vapor.control.scorers.model_checks import check_perception
 from spot_vapor.control.scorers.vapor import SHIPPED_MODELS, observation_tensors
 from spot_vapor.models.model_file import LoadedModel, load_model_file
@@ -22,7 +23,7 @@ from spot_vapor.models.model_file import LoadedModel, load_model_file
 SHIPPED_FILE = {"cql-sac": "vapor.pt", "iql": "iql.pt", "bc": "bc.pt"}
 
 
-class PolicyScorer:
+class PolicyScorer(Policy):
     def __init__(self, model: LoadedModel, name: str):
         if model.policy is None:
             raise ConfigError(model.path, "policy", "model file holds no actor")

@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from spot_vapor.config import ConfigError
+from spot_vapor.control.scorers.base import Scorer
 from spot_vapor.control.scorers.model_checks import check_vapor_model, vapor_ablation
 from spot_vapor.models.model_file import LoadedModel, load_model_file
 from spot_vapor.perception.observation import network_inputs
@@ -34,7 +35,7 @@ def observation_tensors(obs, device) -> tuple[torch.Tensor, torch.Tensor]:
     return torch.as_tensor(maps, device=device)[None], torch.as_tensor(prop, device=device)[None]
 
 
-class VaporScorer:
+class VaporScorer(Scorer):
     def __init__(self, model: LoadedModel, name: str = "vapor"):
         if model.critic is None:
             raise ConfigError(model.path, "critic", f"a {model.algo} model has no critic: the {name} scorer needs "

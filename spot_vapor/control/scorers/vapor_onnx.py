@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from spot_vapor.config import ConfigError
+from spot_vapor.control.scorers.base import Scorer
 from spot_vapor.control.scorers.model_checks import check_vapor_model, vapor_ablation
 from spot_vapor.models.onnx_format import INPUTS, ONNX_CRITIC_FORMAT, OUTPUT
 from spot_vapor.perception.observation import network_inputs
@@ -67,7 +68,7 @@ class OnnxCritic:
         return self.session.run([OUTPUT], {name: feeds[name] for name in self.inputs})[0]
 
 
-class OnnxVaporScorer:
+class OnnxVaporScorer(Scorer):
     def __init__(self, critic: OnnxCritic, name: str = "vapor"):
         self.critic, self.name = critic, name
 
