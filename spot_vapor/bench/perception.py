@@ -1,7 +1,7 @@
 """`spot-vapor bench perception`: cost-map, goal-map and stability timings (medians, one core).
 
 Scan: a synthetic 16 x 1800 = 28,800-point VLP-16-like sweep (rings from -15 to +15 degrees, ranges from a seeded
-generator over ground, walls of vegetation and sky-misses) — the size the brief budgets at 1 ms for the three scan
+generator over ground, walls of vegetation and sky-misses) — a full scan, budgeted at 1 ms for the three scan
 maps. Keys:
     costmap_ms         compute_cost_maps (intensity + height + mean intensity, one binning pass), median
     costmap_p90_ms     its 90th percentile

@@ -12,7 +12,7 @@ scorer, add an entry to SCORERS (name -> factory(config) -> Scorer); e.g. the cr
 ``vapor_onnx_skipped`` giving the reason where the [onnx] extra is not installed).
 
 The learned scorers are measured over a dense window (DENSE_WINDOW: 15 samples per axis, 225 candidates in either
-mode; the issue asks for 200+) and the critic also over the default window (``tick_vapor_default_ms``, 81 or 99
+mode: a window of 200+) and the critic also over the default window (``tick_vapor_default_ms``, 81 or 99
 candidates), so the figures say what the critic costs per candidate as well as per default tick.
 """
 

@@ -212,7 +212,7 @@ def collect(out_dir: str | Path, worlds: int, minutes: float, seed: int, config:
         wall = time.monotonic() - wall0
         done = len(summaries)
         say(f"[{done}/{worlds} worlds] run {s.index:04d} {s.world}: {s.sim_s / 60:.1f} sim min, {s.ticks} ticks, "
-            f"{s.bytes / 1e6:.1f} MB, {s.collisions} collisions, {s.recoveries} recoveries | this session "
+            f"{s.bytes / 1e6:.1f} MB, {s.collisions} collisions, {s.recoveries} recoveries | this run "
             f"{sim_done / 60:.1f} sim min in {wall / 60:.1f} wall min ({sim_done / max(wall, 1e-9):.2f}x)")
 
     def failed(i: int, error: str) -> RunSummary:

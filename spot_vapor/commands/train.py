@@ -2,7 +2,7 @@
 dataset (a `spot-vapor dataset` .npz, or a Minari dataset it wrote).
 
 Checkpoints every ``learning.train.checkpoint_every`` updates into DIR; ``--resume`` continues a run exactly (run it
-again with a larger ``--updates`` to go on across sittings); writes metrics.jsonl, curves.png and the model file
+again with a larger ``--updates`` to train on after a stop); writes metrics.jsonl, curves.png and the model file
 model.pt that the ``vapor`` / policy scorers load.
 """
 
@@ -58,6 +58,6 @@ def main(args) -> int:
                    updates=args.updates, resume=args.resume, device=args.device, threads=args.threads,
                    progress=not args.no_progress)
     how = f"resumed at {result.resumed_from}, " if result.resumed_from else ""
-    print(f"{result.updates} updates ({how}{result.seconds:.1f} s this sitting); model: {result.model_path}",
+    print(f"{result.updates} updates ({how}{result.seconds:.1f} s in this run); model: {result.model_path}",
           file=sys.stderr)
     return 0

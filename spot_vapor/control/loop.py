@@ -127,7 +127,7 @@ class TrialResult:
 class HeldDecision:
     """The command chosen at the last decision, held for ``control.decision_period_s``: the critic scored it as a
     0.5 s action (the dataset's transitions span 0.5 s), so re-deciding every 0.1 s tick lets noise in Q flip the
-    argmax back and forth (the forward/backward dithering of the first evaluations)."""
+    argmax back and forth (forward, backward, forward: the robot dithers in place)."""
 
     command: np.ndarray
     mode: str

@@ -2,8 +2,8 @@
 
 Why: in a control tick the encoder sees one state. There a CBAM block (networks.CBAM) is some 20 small torch
 operations - two poolings, the channel MLP called twice, a sigmoid, the 2 -> 1 channel 7 x 7 convolution,
-products - and each costs its dispatch more than its arithmetic: 220-330 us per block on this machine's CPU
-(AMD EPYC, one thread), about half of the encoder's 1.2 ms. This kernel does the same in one pass per stage and
+products - and each costs its dispatch more than its arithmetic: 220-330 us per block on one
+thread of an AVX2 AMD EPYC, about half of the encoder's 1.2 ms. This kernel does the same in one pass per stage and
 runs in a few tens of microseconds. Training keeps the autograd paths (networks.CBAM, cbam_fused.py).
 
 The maths is CBAM's (Woo et al. 2018) as networks.CBAM defines it, on channels-last activations (B, H, W, C):
