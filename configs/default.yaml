@@ -1,5 +1,5 @@
 # spot-vapor default configuration. Every key is optional; missing keys take the documented defaults
-# of the dataclasses in spot_vapor/*/config.py. Unknown keys are errors.
+# of the dataclasses in spot_vapor/config/ (they are these values). Unknown keys are errors.
 seed: 0
 sim:                            # docs/simulator.md; all keys in spot_vapor/config/sim.py
   physics_hz: 240               # >= 240; the locomotion controller runs at 120 Hz

@@ -14,7 +14,7 @@ import os
 import platform
 import sys
 
-AREAS = ("sim", "perception", "tick", "train", "emulator")
+AREAS = ("sim", "lidar", "perception", "tick", "train", "emulator")
 
 
 def add_arguments(parser):
