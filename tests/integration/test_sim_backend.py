@@ -13,7 +13,7 @@ from spot_vapor.core.types import BackendError, Scan
 from spot_vapor.config.sim import SimConfig
 from spot_vapor.sim.world import load_world
 
-from test_sim_support import fast_config, hold, mean_current
+from support.sim import fast_config, hold, mean_current
 
 
 @pytest.fixture

@@ -12,7 +12,7 @@ import torch
 
 from spot_vapor.cli import main
 from spot_vapor.datasets.dataset import DatasetError, OfflineDataset
-from test_dataset import _write_log
+from support.logs import write_log as _write_log
 
 NAME = "spot-vapor/test-v0"
 # Maps of the synthetic logs' size, a few episodes per log, tiny networks for the training run.

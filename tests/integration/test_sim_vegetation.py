@@ -8,7 +8,7 @@ from spot_vapor.commands.drive import drive
 from spot_vapor.driver.sim_backend import SimBackend
 from spot_vapor.sim.world import load_world
 
-from test_sim_support import fast_config, hold, mean_current, smoothed_leg_load_std, speed_between
+from support.sim import fast_config, hold, mean_current, smoothed_leg_load_std, speed_between
 
 FORWARD = (1.0, 0.0, 0.0)
 

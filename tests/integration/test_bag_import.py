@@ -8,7 +8,7 @@ import shutil
 
 import numpy as np
 import pytest
-from rosbag_writer import MOUNT_Z_M, Drive, write_bag
+from support.rosbag_writer import MOUNT_Z_M, Drive, write_bag
 
 from spot_vapor.cli import main
 from spot_vapor.config import load_config

@@ -7,7 +7,7 @@ from spot_vapor.commands.drive import drive
 from spot_vapor.driver.sim_backend import SimBackend
 from spot_vapor.sim.world import load_world
 
-from test_sim_support import fast_config
+from support.sim import fast_config
 
 WALK_IN = ((1.0, 0.0, 0.0), 1.8)     # from the start (bare) into the bush field of test-bush (bushes from x = 1 m)
 

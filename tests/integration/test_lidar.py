@@ -359,7 +359,7 @@ from spot_vapor.driver.sim_backend import SimBackend            # noqa: E402
 from spot_vapor.sim.lidar_occupancy import OccupancyGrid         # noqa: E402
 from spot_vapor.sim.world import load_world, parse_world         # noqa: E402
 
-WORLDS = Path(__file__).resolve().parent.parent / "configs" / "worlds"
+WORLDS = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 
 
 def full_and_culled(cid, grid, ground, config=None, seed=3):

@@ -4,7 +4,7 @@ function-level ones too: a lazy import is still a dependency."""
 import ast
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parent.parent / "spot_vapor"
+PACKAGE = Path(__file__).resolve().parents[2] / "spot_vapor"
 
 # Bottom to top. A module may import its own layer and the layers below it.
 LAYERS = (
