@@ -17,6 +17,14 @@ TESTS = Path(__file__).resolve().parent
 sys.path.insert(0, str(TESTS))          # for ``import support``
 
 
+def pytest_ignore_collect(collection_path, config):
+    """With ``-m "not slow"`` every integration test would be deselected: do not import those modules at all (they
+    load torch, PyBullet and gRPC, which is most of a quick run's time)."""
+    if config.option.markexpr.replace(" ", "") == "notslow":
+        return (TESTS / "integration") in (collection_path.resolve(), *collection_path.resolve().parents) or None
+    return None
+
+
 def pytest_collection_modifyitems(config, items):
     integration = TESTS / "integration"
     for item in items:
