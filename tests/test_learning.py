@@ -604,7 +604,8 @@ def test_relative_goal_channel_sees_the_goal_direction_not_its_offset():
     """goal_relative: the encoder sees the goal map relative to the robot's cell, so a goal map shifted by a constant
     (the same bearing, a different distance scale offset) encodes identically, while the raw variant (models written
     before the option) does not."""
-    from spot_vapor.config import from_dict, load_config
+    from spot_vapor.config import load_config
+    from spot_vapor.models.model_file import stored_network_config
 
     net = dataclasses.replace(load_config().learning.network, action_path=False)   # the encoder alone
     assert net.goal_relative
@@ -619,7 +620,7 @@ def test_relative_goal_channel_sees_the_goal_direction_not_its_offset():
         raw = TwinCritic(N, dataclasses.replace(net, goal_relative=False), Variant())
         assert not torch.allclose(raw.encode(maps, torch.zeros(4, 2)), raw.encode(shifted, torch.zeros(4, 2)))
     # a model file's network dict without the key (older models) means the raw goal map
-    assert from_dict(NetworkConfig, {"head_hidden": [256, 128]}, "m.pt", "network").goal_relative is False
+    assert stored_network_config({"head_hidden": [256, 128]}, "m.pt").goal_relative is False
 
 
 def _path_net(**overrides):
@@ -682,9 +683,39 @@ def test_a_critic_with_an_action_path_needs_its_frame_and_the_maps(tmp_path):
         critic.q_all(f, torch.zeros(2, 4, 3))
     assert critic.q_all(f, torch.zeros(2, 4, 3), torch.zeros(2, 3, N, N)).shape == (2, 2, 4)
     # model files written before the option have no such key: they load with the paper's action branch
-    from spot_vapor.config import from_dict
+    from spot_vapor.models.model_file import stored_network_config
 
-    assert from_dict(NetworkConfig, {"head_hidden": [256, 128]}, "m.pt", "network").action_path is False
+    assert stored_network_config({"head_hidden": [256, 128]}, "m.pt").action_path is False
+
+
+@pytest.mark.parametrize("lacks", [("goal_relative", "goal_contrast", "action_path", "path_horizon_s", "path_points",
+                                    "path_half_width_m"),
+                                   ("action_path", "path_horizon_s", "path_points", "path_half_width_m")],
+                         ids=["first-models", "before-action-path"])
+def test_a_model_file_without_the_later_network_keys_loads_as_it_was_trained(tmp_path, lacks):
+    """Model files written before network.goal_relative (the first shipped models) or network.action_path (the
+    second) lack those keys. They were trained with the raw goal map / the paper's action branch and must load so,
+    whatever NetworkConfig's defaults (which follow configs/default.yaml, where both are true)."""
+    from spot_vapor.config import to_dict
+    from spot_vapor.models.model_file import write_model_file
+
+    trained = dataclasses.replace(TINY_NET, goal_relative="goal_relative" not in lacks, action_path=False)
+    torch.manual_seed(0)
+    critic = TwinCritic(N, trained, Variant(), n_heads=1).eval()
+    network = {key: value for key, value in to_dict(trained).items() if key not in lacks}
+    perception = {"map_size": N, "cell_size_m": 0.25, "goal_weight": 100.0}
+    write_model_file(tmp_path / "old.pt", {"critic": {"state_dict": critic.state_dict(), "head": 0}, "policy": None},
+                     algo="cql-sac", ablation="none", map_size=N, network=network, action_scale=ACTION_SCALE,
+                     dataset_meta={"perception": perception}, dataset_path="old.npz", learning={}, seed=0, updates=1)
+    model = load_model_file(tmp_path / "old.pt")
+    assert model.critic.path is None
+    assert model.critic.encoder.maps.goal_relative is trained.goal_relative
+    g = torch.Generator().manual_seed(1)
+    maps, prop = torch.rand(2, 3, N, N, generator=g) * 100, torch.rand(2, 2, generator=g)
+    actions = torch.rand(2, 4, 3, generator=g) * 2 - 1
+    with torch.no_grad():
+        want = critic.q(critic.encode(maps, prop), actions, 0)
+        torch.testing.assert_close(model.q(model.encode(maps, prop), actions, maps), want, rtol=0, atol=0)
 
 
 def test_a_critic_with_an_action_path_trains_exports_and_scores_its_candidates_once_encoded(tmp_path):

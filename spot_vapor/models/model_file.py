@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 import torch
@@ -27,6 +27,23 @@ from spot_vapor.config.learning import ABLATIONS, ALGORITHMS, NetworkConfig
 from spot_vapor.models.networks import ActionFrame, Actor, PolicyHead, TwinCritic, Variant
 
 MODEL_FORMAT = "spot-vapor-model/1"
+
+# What a network key a model file lacks means: files written before the option existed were trained without it.
+# Keys are added to NetworkConfig without a new format (every such file is spot-vapor-model/1), so the absence of
+# a key, not the format, says how old the file is. These values are pinned here, NOT taken from NetworkConfig's
+# defaults: those follow the shipped recipe (configs/default.yaml) and change with it (goal_relative and
+# action_path have been true there since the second shipped models; an older file read with them would be a
+# different network). The other keys (the layer sizes, CBAM, log-std bounds) are in every file written.
+NETWORK_KEYS_ADDED_LATER = {
+    # 653772a: the goal channel relative to the robot's cell; older files read the raw goal map.
+    "goal_relative": False,
+    "goal_contrast": 3.0,
+    # 4f4addc: the critic's action branch reads the maps along each action's path; older files: (vx, vy, wz) alone.
+    "action_path": False,
+    "path_horizon_s": 4.0,
+    "path_points": 8,
+    "path_half_width_m": 0.3,
+}
 
 
 def package_version() -> str:
@@ -84,6 +101,16 @@ class LoadedModel:
         return self.policy.mean_action(self.critic.encode(maps, prop))
 
 
+def stored_network_config(network: Any, source: str = "<model>") -> NetworkConfig:
+    """The NetworkConfig a model file's ``network`` dict describes: a key the file lacks means what it meant when
+    the file was written (NETWORK_KEYS_ADDED_LATER), not today's default. ConfigError naming ``source`` otherwise."""
+    if network is None:
+        network = {}
+    if isinstance(network, Mapping):
+        network = {**NETWORK_KEYS_ADDED_LATER, **network}
+    return from_dict(NetworkConfig, network, source, "network")
+
+
 def load_model_file(path: str | Path, device="cpu") -> LoadedModel:
     """Read and rebuild a model file; CheckpointError naming the file for anything wrong with it."""
     path = Path(path)
@@ -97,7 +124,7 @@ def load_model_file(path: str | Path, device="cpu") -> LoadedModel:
         raise CheckpointError(source, "algo", f"unknown algorithm {data['algo']!r}")
     if data["ablation"] not in ABLATIONS:
         raise CheckpointError(source, "ablation", f"unknown ablation {data['ablation']!r}")
-    network = from_dict(NetworkConfig, data["network"], source, "network")
+    network = stored_network_config(data["network"], source)
     variant = Variant.from_ablation(data["ablation"])
     map_size = int(data["map_size"])
     critic = policy = None
