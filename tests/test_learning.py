@@ -30,7 +30,10 @@ from spot_vapor.training.trainer import PrecisionWarning, make_algorithm, train
 torch.set_num_threads(1)
 
 N = 14                                        # smallest map the conv trunk takes: 4 * 2 * 2 = 16 features
-TINY_NET = NetworkConfig(proprio_hidden=(16, 16), action_hidden=(16, 16), head_hidden=(64, 64))
+# The paper's networks (Fig. 4: the raw goal map, the action branch on (vx, vy, wz) alone), which these tests are
+# written for; the shipped recipe (NetworkConfig's defaults) adds goal_relative and action_path on top.
+PAPER_NET = NetworkConfig(goal_relative=False, action_path=False)
+TINY_NET = dataclasses.replace(PAPER_NET, proprio_hidden=(16, 16), action_hidden=(16, 16), head_hidden=(64, 64))
 BEST = np.array([0.6, -0.3, 0.2], dtype=np.float32)
 ACTION_SCALE = np.array([1.0, 0.5, 0.8], dtype=np.float32)
 
@@ -84,13 +87,13 @@ def run_updates(algo, dataset, updates, seed=0):
 
 def test_conv_trunk_gives_900_features_for_40x40_maps():
     assert conv_trunk_output_size(40) == 900
-    critic = TwinCritic(40, NetworkConfig(), Variant())
+    critic = TwinCritic(40, PAPER_NET, Variant())
     with torch.no_grad():
         f = critic.encode(torch.zeros(2, 3, 40, 40), torch.zeros(2, 2))
     assert f.shape == (2, 900 + 128)
-    assert TwinCritic(40, NetworkConfig(), Variant(proprio=False)).feature_dim == 900
+    assert TwinCritic(40, PAPER_NET, Variant(proprio=False)).feature_dim == 900
     # the no-attention ablation really removes the CBAM blocks
-    no_att = TwinCritic(40, NetworkConfig(), Variant(attention=False))
+    no_att = TwinCritic(40, PAPER_NET, Variant(attention=False))
     assert sum(p.numel() for p in no_att.parameters()) < sum(p.numel() for p in critic.parameters())
 
 
@@ -119,7 +122,7 @@ def test_phase_split_refuses_what_it_cannot_split():
 @pytest.mark.parametrize("variant", [Variant(), Variant(attention=False)], ids=["cbam", "no-attention"])
 def test_the_trunk_runs_phase_split_on_training_batches_with_the_same_features_and_gradients(variant, monkeypatch):
     torch.manual_seed(0)
-    encoder = TwinCritic(40, NetworkConfig(), variant).encoder.maps.double()
+    encoder = TwinCritic(40, PAPER_NET, variant).encoder.maps.double()
     maps = torch.rand(SPLIT_MIN_BATCH, 3, 40, 40, dtype=torch.float64) * 100
     calls, split_path = [], type(encoder).forward_split
 
@@ -274,7 +277,7 @@ def test_the_fused_cbam_kernels_can_be_called_from_several_threads():
 
 
 def test_maps_of_odd_size_run_at_full_resolution():
-    critic = TwinCritic(41, NetworkConfig(), Variant())
+    critic = TwinCritic(41, PAPER_NET, Variant())
     with torch.no_grad():
         f = critic.encode(torch.rand(SPLIT_MIN_BATCH, 3, 41, 41) * 100, torch.zeros(SPLIT_MIN_BATCH, 2))
     assert f.shape == (SPLIT_MIN_BATCH, conv_trunk_output_size(41) + 128)
@@ -512,7 +515,7 @@ def test_learned_scorers_refuse_a_model_trained_on_intensity_maps_made_another_w
     def model(**perception):
         return SimpleNamespace(path="m.pt", meta={"perception": {"map_size": 40, "cell_size_m": 0.25, **perception}})
 
-    eq4, mean = Config(), Config(perception=PerceptionConfig(intensity_map="mean"))
+    eq4, mean = (Config(perception=PerceptionConfig(intensity_map=kind)) for kind in ("sum", "mean"))
     check_perception(model(), eq4)                                  # older files: eq. 4's sum
     check_perception(model(intensity_map="mean"), mean)
     with pytest.raises(ConfigError, match="m.pt.*perception.intensity_map.*trained with sum.*has mean"):

@@ -17,7 +17,7 @@ from spot_vapor.perception.stability import (FEATURE_NAMES, StabilityModel, Stab
                                              stability_features, stability_series)
 
 N, BETA = 40, 0.25
-CFG = PerceptionConfig()
+CFG = PerceptionConfig(intensity_map="sum")     # eq. 4, what these tests check (the shipped maps are "mean")
 
 
 def pts(*rows):
