@@ -14,6 +14,23 @@ def test_default_config_loads():
     assert cfg.control.command_duration_s <= 0.6
 
 
+def _differences(code, shipped, path=""):
+    """Key paths where two to_dict() trees differ, each with both values."""
+    if isinstance(code, dict) and isinstance(shipped, dict):
+        return [line for key in sorted(set(code) | set(shipped))
+                for line in (_differences(code.get(key, "<missing>"), shipped.get(key, "<missing>"),
+                                          f"{path}.{key}" if path else key))]
+    return [] if code == shipped else [f"{path}: Config() has {code!r}, configs/default.yaml {shipped!r}"]
+
+
+def test_the_dataclass_defaults_are_the_shipped_configuration():
+    """One source of truth: Config() (what code and tests build) is the shipped recipe, configs/default.yaml."""
+    from spot_vapor.config import Config, to_dict
+
+    code, shipped = to_dict(Config()), to_dict(load_config())
+    assert code == shipped, "defaults differ from configs/default.yaml:\n  " + "\n  ".join(_differences(code, shipped))
+
+
 def test_unknown_key_names_file_and_key(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("control:\n  rate_hz: 10\n  ratehz: 12\n")

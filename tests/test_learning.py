@@ -478,7 +478,8 @@ def _config_for_toy():
     from spot_vapor.config import Config
     from spot_vapor.config.perception import PerceptionConfig
 
-    return Config(perception=PerceptionConfig(map_size=N, cell_size_m=0.25, goal_weight=100.0))
+    # ToyDataset's perception record has no intensity_map, i.e. eq. 4's sum maps (as files older than the key)
+    return Config(perception=PerceptionConfig(map_size=N, cell_size_m=0.25, goal_weight=100.0, intensity_map="sum"))
 
 
 def test_vapor_scorer_encodes_the_state_once_and_matches_per_candidate_encoding(tmp_path):

@@ -81,7 +81,9 @@ def _state(k: int, rng) -> RobotState:
 
 def run(quick: bool = False) -> dict:
     repeats = 50 if quick else 500
-    config = PerceptionConfig()
+    # Eq. 4's sum maps, what this bench has always timed (so its numbers stay comparable); the shipped
+    # configuration makes mean maps, from the same binning pass (the mean intensity is computed either way).
+    config = PerceptionConfig(intensity_map="sum")
     points = synthetic_scan(0)
     result: dict = {"scan_points": int(points.shape[0]), "repeats": repeats, "numpy": np.__version__,
                     "numba": numba.__version__}

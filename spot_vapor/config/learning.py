@@ -26,14 +26,15 @@ class NetworkConfig:
     # Goal channel relative to the robot's own cell, times goal_contrast, inside the network (so training and
     # deployment see the same thing): C_g / 100 - C_g(centre) / 100. The paper's goal map varies by only
     # 100 / d_tot per metre (0.07 per metre of the [0, 1] input for a 15 m goal) on top of a large offset, and the
-    # first critics ignored it: Q was the same whatever the goal's bearing. False = the raw map (models written
-    # before this option load that way).
-    goal_relative: bool = False
+    # first critics ignored it: Q was the same whatever the goal's bearing. False = the paper's raw map (model files
+    # written before this option lack the key and load that way: models/model_file.py NETWORK_KEYS_ADDED_LATER).
+    goal_relative: bool = True
     goal_contrast: float = 3.0
     # Not in the paper: the critic's action branch also reads the (prepared) maps along the path each action would
     # drive, held for path_horizon_s, at path_points times, on the centre line and path_half_width_m to each side
-    # (models/networks.py ActionPath). False = the paper's action branch on (vx, vy, wz) alone.
-    action_path: bool = False
+    # (models/networks.py ActionPath). False = the paper's action branch on (vx, vy, wz) alone (and what model files
+    # written before this option mean: models/model_file.py NETWORK_KEYS_ADDED_LATER).
+    action_path: bool = True
     path_horizon_s: float = 4.0                   # 2.4 m at 0.6 m/s: a trunk 2 m ahead is on the path
     path_points: int = 8
     path_half_width_m: float = 0.3

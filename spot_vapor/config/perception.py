@@ -75,8 +75,9 @@ class PerceptionConfig:
     intensity_full_scale: float = 150000.0
     # What C_i holds per cell: "sum" is eq. 4 (above). "mean" (not in the paper) is the mean return intensity of the
     # cell's points on [0, 100] (x 100 / 255, 0 where no return): the reflectance alone, which eq. 4's sum mixes
-    # with the point density (a trunk and a bush both clip to 100 near the robot). docs/perception.md.
-    intensity_map: str = "sum"
+    # with the point density (a trunk and a bush both clip to 100 near the robot). docs/perception.md. Logs and model
+    # files written before the key existed hold "sum" maps (datasets/dataset.py, control/scorers/model_checks.py).
+    intensity_map: str = "mean"
     intensity_reference_azimuth_step_deg: float = 0.4   # the sweeps intensity_full_scale was calibrated on
     # Eq. 5: heights (m above the ground under the robot) are clipped to [0, height_full_scale_m] -> [0, 100].
     height_full_scale_m: float = 2.0

@@ -305,7 +305,8 @@ def save_dataset(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[str
 
 # Perception parameters that change what a logged map means: every log of one dataset must agree on them.
 _MAP_KEYS = ("map_size", "cell_size_m", "intensity_map", "intensity_full_scale", "height_full_scale_m", "ground_z_m")
-# Logs written before a key existed made their maps the way its default does.
+# Logs written before a key existed made their maps the way the code did then (eq. 4's sum; not today's default,
+# which follows configs/default.yaml).
 _MAP_KEY_DEFAULTS = {"intensity_map": "sum"}
 # A gap of more than this between ticks (s) splits a log into segments; no episode spans a gap.
 MAX_TICK_GAP_S = 0.5
