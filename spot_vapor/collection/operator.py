@@ -39,7 +39,6 @@ from spot_vapor.config.learning import OperatorConfig
 from spot_vapor.sim.world import footprint_distance_window
 
 LOOKAHEAD_BEARINGS = 32
-STUCK_FRACTION = 0.25    # stuck: moved less than this fraction of the commanded motion over stuck_window_s
 FRONT_REACH_M = 0.45     # body centre to the front feet while trotting: the near-miss gap is measured from here
 NEAR_MISS_RANGE_M = (1.0, 4.0)         # a near miss picks a trunk surface this far from the front ...
 NEAR_MISS_CONE_RAD = math.radians(60)  # ... within this angle of the heading
@@ -106,7 +105,7 @@ class Operator:
         self.waypoint = None
         self.ctg = None
         self.waypoint_age_s = 0.0
-        self._stuck_detector = StuckDetector(config.stuck_window_s, STUCK_FRACTION, self.dt)
+        self._stuck_detector = StuckDetector(config.stuck_window_s, config.stuck_fraction, self.dt)
         self._last_cmd = np.zeros(3)
         # Round solids (x, y, radius) for near misses; walls have no single point to head for.
         self.trunks = np.array([(p.x, p.y, p.radius) for p in plants if p.type in ("tree", "rock")],

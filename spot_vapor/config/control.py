@@ -120,19 +120,33 @@ class RouteConfig:
 
 
 @dataclass
-class RecoveryConfig:
-    """Recovery when stuck (control/recovery.py)."""
+class StuckCriterion:
+    """When the robot counts as stuck (control/progress.py StuckDetector): over the last ``stuck_window_s`` the body
+    moved (or, when only turning was asked for, turned) less than ``stuck_fraction`` of what the commands asked for.
+
+    One criterion, one set of keys, for the three that ask: the loop's recovery (``control.recovery``) and the
+    data-collection drivers (``learning.collect.wander``, ``learning.collect.operator``). Their sections inherit
+    these fields, so the keys stay where they were in the YAML."""
+
+    stuck_window_s: float = 3.0      # stuck: over this long the body moved < stuck_fraction of the commanded motion
+    stuck_fraction: float = 0.25     # ... (displacement, or yaw change for a turn in place), in (0, 1)
+
+    def validate(self):
+        return positive(self, "stuck_window_s") + within(self, 0, 1, "stuck_fraction", bounds="()")
+
+
+@dataclass
+class RecoveryConfig(StuckCriterion):
+    """Recovery when stuck (control/recovery.py); stuck: ``stuck_window_s``, ``stuck_fraction`` (StuckCriterion)."""
 
     enabled: bool = True
-    stuck_window_s: float = 3.0      # stuck: over this long the body moved < stuck_fraction of the commanded motion
-    stuck_fraction: float = 0.25
     backup_speed_m_s: float = 0.3    # then move straight away from where it pushed ...
     backup_s: float = 1.5            # ... for this long
     mark_depth_m: float = 0.6        # and remember this deep a strip ahead of the body as dense
 
     def validate(self):
-        return positive(self, "stuck_window_s", "backup_speed_m_s", "backup_s") + \
-            within(self, 0, 1, "stuck_fraction", bounds="()") + non_negative(self, "mark_depth_m")
+        return super().validate() + positive(self, "backup_speed_m_s", "backup_s") + \
+            non_negative(self, "mark_depth_m")
 
 
 @dataclass

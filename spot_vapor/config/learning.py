@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from spot_vapor.config.control import StuckCriterion
 from spot_vapor.core.validation import at_least, non_negative, positive, within
 
 
@@ -172,13 +173,13 @@ class TrainConfig:
 
 
 @dataclass
-class WanderConfig:
+class WanderConfig(StuckCriterion):
     """The teleoperator-like command generator (collection/wander.py). Velocities in m/s and rad/s, times in s.
 
     Commands follow an Ornstein-Uhlenbeck process (smooth random drift) that, part of the time, is pulled toward a
     random waypoint so the robot actually crosses grass, bushes and vines instead of dithering on the spot. When the
-    measured speed stays far below the command the wanderer recovers (backs up or steps sideways) like an operator
-    who feels the robot caught.
+    robot is stuck (``stuck_window_s``, ``stuck_fraction``: StuckCriterion, config/control.py) the wanderer
+    recovers (backs up or steps sideways) like an operator who feels the robot caught.
     """
 
     ou_theta: float = 0.8            # 1/s, mean reversion rate of the OU process
@@ -193,28 +194,26 @@ class WanderConfig:
     waypoint_reached_m: float = 1.0
     mode_mean_s: float = 8.0         # mean duration of a wander / seek phase (exponential)
     strafe_prob: float = 0.15        # probability of a strafing phase (vx small, vy large)
-    stuck_window_s: float = 3.0      # stuck: over this long, moved < stuck_fraction of the commanded distance
-    stuck_fraction: float = 0.25
     recovery_s: float = 2.0          # duration of a recovery manoeuvre (back up or sideways)
     bounds_margin_m: float = 1.0     # head back inside the world when this close to its edge
 
     def validate(self):
-        problems = positive(self, "ou_theta", "smoothing_s", "seek_gain", "waypoint_min_m", "waypoint_reached_m",
-                            "mode_mean_s", "stuck_window_s", "recovery_s")
+        problems = super().validate() + positive(self, "ou_theta", "smoothing_s", "seek_gain", "waypoint_min_m",
+                                                 "waypoint_reached_m", "mode_mean_s", "recovery_s")
         if any(s < 0 for s in self.ou_sigma):
             problems.append(("ou_sigma", "must be >= 0"))
         problems += non_negative(self, "cruise_vx")
-        problems += within(self, 0, 1, "seek_fraction", "route_fraction", "strafe_prob") + \
-            within(self, 0, 1, "stuck_fraction", bounds="()")
+        problems += within(self, 0, 1, "seek_fraction", "route_fraction", "strafe_prob")
         if self.waypoint_max_m < self.waypoint_min_m:
             problems.append(("waypoint_max_m", "must be >= waypoint_min_m"))
         return problems + non_negative(self, "bounds_margin_m")
 
 
 @dataclass
-class OperatorConfig:
+class OperatorConfig(StuckCriterion):
     """The skilled teleoperator of `spot-vapor collect --driver operator` (collection/operator.py). Costs are per
-    metre relative to open ground (1); m, m/s, rad/s, s."""
+    metre relative to open ground (1); m, m/s, rad/s, s. Stuck: ``stuck_window_s``, ``stuck_fraction``
+    (StuckCriterion, config/control.py), then a recovery of ``recovery_s``."""
 
     cell_m: float = 0.2               # planning grid
     clearance_m: float = 0.6          # solids grown by this (Spot's half length, and a margin)
@@ -234,7 +233,6 @@ class OperatorConfig:
     noise_sigma: tuple[float, float, float] = (0.12, 0.1, 0.25)   # ... and scale per axis per sqrt(s)
     explore_rate_per_s: float = 0.03  # random-command spells start this often ...
     explore_s: float = 3.0            # ... and last up to this long
-    stuck_window_s: float = 3.0
     recovery_s: float = 1.5
     # Near misses (0 = off): this often, head straight for a tree or rock 1-4 m ahead and swerve away from it at a
     # random gap of 0-near_miss_max_gap_m (body front to its surface), or with near_miss_contact_fraction never
@@ -246,9 +244,9 @@ class OperatorConfig:
     near_miss_swerve_s: tuple[float, float] = (1.0, 2.0)
 
     def validate(self):
-        problems = positive(self, "cell_m", "blocked_cost", "waypoint_min_m", "waypoint_timeout_s", "lookahead_m",
-                            "turn_gain", "cruise_vx", "noise_theta", "explore_s", "stuck_window_s", "recovery_s",
-                            "near_miss_max_gap_m") + \
+        problems = super().validate() + \
+            positive(self, "cell_m", "blocked_cost", "waypoint_min_m", "waypoint_timeout_s", "lookahead_m",
+                     "turn_gain", "cruise_vx", "noise_theta", "explore_s", "recovery_s", "near_miss_max_gap_m") + \
             non_negative(self, "clearance_m", "bush_cost", "vine_cost", "grass_cost", "turn_penalty",
                          "explore_rate_per_s", "near_miss_rate_per_s")
         if self.waypoint_max_m < self.waypoint_min_m:
