@@ -32,8 +32,8 @@ MODEL_FORMAT = "spot-vapor-model/1"
 # Keys are added to NetworkConfig without a new format (every such file is spot-vapor-model/1), so the absence of
 # a key, not the format, says how old the file is. These values are pinned here, NOT taken from NetworkConfig's
 # defaults: those follow the shipped recipe (configs/default.yaml) and change with it (goal_relative and
-# action_path have been true there since the second shipped models; an older file read with them would be a
-# different network). The other keys (the layer sizes, CBAM, log-std bounds) are in every file written.
+# action_path are true there and in the shipped models; an older file read with them would be a different
+# network, or not load). The other keys (the layer sizes, CBAM, log-std bounds) are in every file written.
 NETWORK_KEYS_ADDED_LATER = {
     # 653772a: the goal channel relative to the robot's cell; older files read the raw goal map.
     "goal_relative": False,
