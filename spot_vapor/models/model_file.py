@@ -35,10 +35,10 @@ MODEL_FORMAT = "spot-vapor-model/1"
 # action_path are true there and in the shipped models; an older file read with them would be a different
 # network, or not load). The other keys (the layer sizes, CBAM, log-std bounds) are in every file written.
 NETWORK_KEYS_ADDED_LATER = {
-    # 653772a: the goal channel relative to the robot's cell; older files read the raw goal map.
+    # The goal channel relative to the robot's cell: files without the key read the raw goal map.
     "goal_relative": False,
     "goal_contrast": 3.0,
-    # 4f4addc: the critic's action branch reads the maps along each action's path; older files: (vx, vy, wz) alone.
+    # The critic's action branch reading the maps along each action's path: files without it read (vx, vy, wz) alone.
     "action_path": False,
     "path_horizon_s": 4.0,
     "path_points": 8,
