@@ -255,8 +255,3 @@ def save_dataset(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[str
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-
-
-# ---------------------------------------------------------------------------------------------------------------
-# Building a dataset from raw logs
-# ---------------------------------------------------------------------------------------------------------------

@@ -30,7 +30,10 @@ from spot_vapor.training.trainer import PrecisionWarning, make_algorithm, train
 torch.set_num_threads(1)
 
 N = 14                                        # smallest map the conv trunk takes: 4 * 2 * 2 = 16 features
-TINY_NET = NetworkConfig(proprio_hidden=(16, 16), action_hidden=(16, 16), head_hidden=(64, 64))
+# The paper's networks (Fig. 4: the raw goal map, the action branch on (vx, vy, wz) alone), which these tests are
+# written for; the shipped recipe (NetworkConfig's defaults) adds goal_relative and action_path on top.
+PAPER_NET = NetworkConfig(goal_relative=False, action_path=False)
+TINY_NET = dataclasses.replace(PAPER_NET, proprio_hidden=(16, 16), action_hidden=(16, 16), head_hidden=(64, 64))
 BEST = np.array([0.6, -0.3, 0.2], dtype=np.float32)
 ACTION_SCALE = np.array([1.0, 0.5, 0.8], dtype=np.float32)
 
@@ -84,13 +87,13 @@ def run_updates(algo, dataset, updates, seed=0):
 
 def test_conv_trunk_gives_900_features_for_40x40_maps():
     assert conv_trunk_output_size(40) == 900
-    critic = TwinCritic(40, NetworkConfig(), Variant())
+    critic = TwinCritic(40, PAPER_NET, Variant())
     with torch.no_grad():
         f = critic.encode(torch.zeros(2, 3, 40, 40), torch.zeros(2, 2))
     assert f.shape == (2, 900 + 128)
-    assert TwinCritic(40, NetworkConfig(), Variant(proprio=False)).feature_dim == 900
+    assert TwinCritic(40, PAPER_NET, Variant(proprio=False)).feature_dim == 900
     # the no-attention ablation really removes the CBAM blocks
-    no_att = TwinCritic(40, NetworkConfig(), Variant(attention=False))
+    no_att = TwinCritic(40, PAPER_NET, Variant(attention=False))
     assert sum(p.numel() for p in no_att.parameters()) < sum(p.numel() for p in critic.parameters())
 
 
@@ -119,7 +122,7 @@ def test_phase_split_refuses_what_it_cannot_split():
 @pytest.mark.parametrize("variant", [Variant(), Variant(attention=False)], ids=["cbam", "no-attention"])
 def test_the_trunk_runs_phase_split_on_training_batches_with_the_same_features_and_gradients(variant, monkeypatch):
     torch.manual_seed(0)
-    encoder = TwinCritic(40, NetworkConfig(), variant).encoder.maps.double()
+    encoder = TwinCritic(40, PAPER_NET, variant).encoder.maps.double()
     maps = torch.rand(SPLIT_MIN_BATCH, 3, 40, 40, dtype=torch.float64) * 100
     calls, split_path = [], type(encoder).forward_split
 
@@ -274,7 +277,7 @@ def test_the_fused_cbam_kernels_can_be_called_from_several_threads():
 
 
 def test_maps_of_odd_size_run_at_full_resolution():
-    critic = TwinCritic(41, NetworkConfig(), Variant())
+    critic = TwinCritic(41, PAPER_NET, Variant())
     with torch.no_grad():
         f = critic.encode(torch.rand(SPLIT_MIN_BATCH, 3, 41, 41) * 100, torch.zeros(SPLIT_MIN_BATCH, 2))
     assert f.shape == (SPLIT_MIN_BATCH, conv_trunk_output_size(41) + 128)
@@ -475,7 +478,8 @@ def _config_for_toy():
     from spot_vapor.config import Config
     from spot_vapor.config.perception import PerceptionConfig
 
-    return Config(perception=PerceptionConfig(map_size=N, cell_size_m=0.25, goal_weight=100.0))
+    # ToyDataset's perception record has no intensity_map, i.e. eq. 4's sum maps (as files older than the key)
+    return Config(perception=PerceptionConfig(map_size=N, cell_size_m=0.25, goal_weight=100.0, intensity_map="sum"))
 
 
 def test_vapor_scorer_encodes_the_state_once_and_matches_per_candidate_encoding(tmp_path):
@@ -512,7 +516,7 @@ def test_learned_scorers_refuse_a_model_trained_on_intensity_maps_made_another_w
     def model(**perception):
         return SimpleNamespace(path="m.pt", meta={"perception": {"map_size": 40, "cell_size_m": 0.25, **perception}})
 
-    eq4, mean = Config(), Config(perception=PerceptionConfig(intensity_map="mean"))
+    eq4, mean = (Config(perception=PerceptionConfig(intensity_map=kind)) for kind in ("sum", "mean"))
     check_perception(model(), eq4)                                  # older files: eq. 4's sum
     check_perception(model(intensity_map="mean"), mean)
     with pytest.raises(ConfigError, match="m.pt.*perception.intensity_map.*trained with sum.*has mean"):
@@ -604,7 +608,8 @@ def test_relative_goal_channel_sees_the_goal_direction_not_its_offset():
     """goal_relative: the encoder sees the goal map relative to the robot's cell, so a goal map shifted by a constant
     (the same bearing, a different distance scale offset) encodes identically, while the raw variant (models written
     before the option) does not."""
-    from spot_vapor.config import from_dict, load_config
+    from spot_vapor.config import load_config
+    from spot_vapor.models.model_file import stored_network_config
 
     net = dataclasses.replace(load_config().learning.network, action_path=False)   # the encoder alone
     assert net.goal_relative
@@ -619,7 +624,7 @@ def test_relative_goal_channel_sees_the_goal_direction_not_its_offset():
         raw = TwinCritic(N, dataclasses.replace(net, goal_relative=False), Variant())
         assert not torch.allclose(raw.encode(maps, torch.zeros(4, 2)), raw.encode(shifted, torch.zeros(4, 2)))
     # a model file's network dict without the key (older models) means the raw goal map
-    assert from_dict(NetworkConfig, {"head_hidden": [256, 128]}, "m.pt", "network").goal_relative is False
+    assert stored_network_config({"head_hidden": [256, 128]}, "m.pt").goal_relative is False
 
 
 def _path_net(**overrides):
@@ -682,9 +687,39 @@ def test_a_critic_with_an_action_path_needs_its_frame_and_the_maps(tmp_path):
         critic.q_all(f, torch.zeros(2, 4, 3))
     assert critic.q_all(f, torch.zeros(2, 4, 3), torch.zeros(2, 3, N, N)).shape == (2, 2, 4)
     # model files written before the option have no such key: they load with the paper's action branch
-    from spot_vapor.config import from_dict
+    from spot_vapor.models.model_file import stored_network_config
 
-    assert from_dict(NetworkConfig, {"head_hidden": [256, 128]}, "m.pt", "network").action_path is False
+    assert stored_network_config({"head_hidden": [256, 128]}, "m.pt").action_path is False
+
+
+@pytest.mark.parametrize("lacks", [("goal_relative", "goal_contrast", "action_path", "path_horizon_s", "path_points",
+                                    "path_half_width_m"),
+                                   ("action_path", "path_horizon_s", "path_points", "path_half_width_m")],
+                         ids=["first-models", "before-action-path"])
+def test_a_model_file_without_the_later_network_keys_loads_as_it_was_trained(tmp_path, lacks):
+    """Model files written before network.goal_relative (the first shipped models) or network.action_path (the
+    second) lack those keys. They were trained with the raw goal map / the paper's action branch and must load so,
+    whatever NetworkConfig's defaults (which follow configs/default.yaml, where both are true)."""
+    from spot_vapor.config import to_dict
+    from spot_vapor.models.model_file import write_model_file
+
+    trained = dataclasses.replace(TINY_NET, goal_relative="goal_relative" not in lacks, action_path=False)
+    torch.manual_seed(0)
+    critic = TwinCritic(N, trained, Variant(), n_heads=1).eval()
+    network = {key: value for key, value in to_dict(trained).items() if key not in lacks}
+    perception = {"map_size": N, "cell_size_m": 0.25, "goal_weight": 100.0}
+    write_model_file(tmp_path / "old.pt", {"critic": {"state_dict": critic.state_dict(), "head": 0}, "policy": None},
+                     algo="cql-sac", ablation="none", map_size=N, network=network, action_scale=ACTION_SCALE,
+                     dataset_meta={"perception": perception}, dataset_path="old.npz", learning={}, seed=0, updates=1)
+    model = load_model_file(tmp_path / "old.pt")
+    assert model.critic.path is None
+    assert model.critic.encoder.maps.goal_relative is trained.goal_relative
+    g = torch.Generator().manual_seed(1)
+    maps, prop = torch.rand(2, 3, N, N, generator=g) * 100, torch.rand(2, 2, generator=g)
+    actions = torch.rand(2, 4, 3, generator=g) * 2 - 1
+    with torch.no_grad():
+        want = critic.q(critic.encode(maps, prop), actions, 0)
+        torch.testing.assert_close(model.q(model.encode(maps, prop), actions, maps), want, rtol=0, atol=0)
 
 
 def test_a_critic_with_an_action_path_trains_exports_and_scores_its_candidates_once_encoded(tmp_path):
