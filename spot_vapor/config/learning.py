@@ -26,15 +26,15 @@ class NetworkConfig:
     log_std_max: float = 2.0
     # Goal channel relative to the robot's own cell, times goal_contrast, inside the network (so training and
     # deployment see the same thing): C_g / 100 - C_g(centre) / 100. The paper's goal map varies by only
-    # 100 / d_tot per metre (0.07 per metre of the [0, 1] input for a 15 m goal) on top of a large offset, and the
-    # first critics ignored it: Q was the same whatever the goal's bearing. False = the paper's raw map (model files
-    # written before this option lack the key and load that way: models/model_file.py NETWORK_KEYS_ADDED_LATER).
+    # 100 / d_tot per metre (0.07 per metre of the [0, 1] input for a 15 m goal) on top of a large offset, which a
+    # critic can ignore: Q then is the same whatever the goal's bearing. False = the paper's raw map (model files
+    # without the key load that way: models/model_file.py NETWORK_KEYS_ADDED_LATER).
     goal_relative: bool = True
     goal_contrast: float = 3.0
     # Not in the paper: the critic's action branch also reads the (prepared) maps along the path each action would
     # drive, held for path_horizon_s, at path_points times, on the centre line and path_half_width_m to each side
     # (models/networks.py ActionPath). False = the paper's action branch on (vx, vy, wz) alone (and what model files
-    # written before this option mean: models/model_file.py NETWORK_KEYS_ADDED_LATER).
+    # without the key mean: models/model_file.py NETWORK_KEYS_ADDED_LATER).
     action_path: bool = True
     path_horizon_s: float = 4.0                   # 2.4 m at 0.6 m/s: a trunk 2 m ahead is on the path
     path_points: int = 8
@@ -66,7 +66,7 @@ class CQLConfig:
     target_entropy: float | None = None   # None: -action_dim
     # Weight of the conservative term. CORL uses 5-10 and they keep a critic from diverging, but here the critic
     # ranks the planner's candidates, whose reward-driven Q differences are O(1): at 5 the regulariser's own shape
-    # (Q high near the wanderer's actions, ~20 lower at random ones: the first shipped critic) swamped them and the
+    # (Q high near the wanderer's actions, ~20 lower at random ones, measured on the wanderer data) swamped them and the
     # critic ranked like behaviour cloning, "straight ahead at cruise speed". The wanderer covers the velocity box
     # broadly, so a weaker push is safe; watch q_random vs q_data in metrics.jsonl (docs/learning.md).
     cql_alpha: float = 1.0
@@ -143,18 +143,19 @@ class TrainConfig:
     device: str = "cpu"               # "cpu" or "cuda"; a flag, never a code change
     # Mirror half of each batch left-right (maps flipped across the body x axis, goals' y, actions' vy and wz
     # negated; S_p kept): vegetation has no handedness, so this doubles the data and takes away a critic's
-    # arbitrary preference for one turning direction - the first critics turned right whatever the goal bearing.
+    # arbitrary preference for one turning direction (a critic trained without it turned right whatever the goal
+    # bearing).
     mirror_augment: bool = True
     # Share of each batch drawn from the terminal transitions (goal reached or collision). They carry the largest
     # rewards (+40, -150) but are ~1.5 % of a dataset: uniformly, a run of 2,000 updates shows each contact to the
-    # critic about twice. 0 = uniform sampling, exactly as before the option existed.
+    # critic about twice. 0 = uniform sampling.
     terminal_fraction: float = 0.0
     # Which terminal transitions that share is drawn from: "any" (goal reached or collision) or "collision" (done
     # with the goal not reached at s': contact with a solid), which shows the crashes without the goal arrivals.
     terminal_kind: str = "any"
     # "bfloat16": each update runs under torch.autocast (convolutions and matrix products in bfloat16, weights,
-    # optimizer state and losses in float32). 1.25x faster on this CPU (docs/learning.md, Speed), more on a GPU;
-    # a model trained so is scored in float32 like any other. "float32": the default, exact as before.
+    # optimizer state and losses in float32). 1.25x faster on a CPU with AVX-512 bfloat16 kernels (docs/learning.md, Speed), 10x slower on one with
+    # AVX2 only, more on a GPU; a model trained so is scored in float32 like any other. "float32": the default.
     precision: str = "float32"
 
     def validate(self):
@@ -297,16 +298,16 @@ class RewardConfig:
     kappa (d_g(t) - d_g(t+1)) per step (datasets/rewards.py: potential-based, so optimal behaviour is unchanged).
     0 for both gives the paper's reward.
 
-    Scale, measured on the 125-minute, 50-world sim dataset (docs/learning.md): the first weights (lambda1 0.1,
-    lambda2 10, eta 0.15/0.10/0.05, epsilon 0.05) gave -1.2 per tick on average, so living on cost about as much as a
-    crash (-100) and hovering near a goal (lambda1 d_tot / d_g per tick, forever) paid more than reaching it
+    Scale, measured on the 125-minute, 50-world sim dataset (docs/learning.md): weights of lambda1 0.1,
+    lambda2 10, eta 0.15/0.10/0.05, epsilon 0.05 give -1.2 per tick on average, so living on costs about as much as a
+    crash (-100) and hovering near a goal (lambda1 d_tot / d_g per tick, forever) pays more than reaching it
     (lambda2 once). These weights keep a crash clearly the dearest outcome, lambda2 above the value of hovering, and
     goal progress worth kappa per metre.
 
     Vegetation against progress: with eta 0.04/0.025/0.0125 and kappa 3, the densest vegetation of the sim data
-    cost 17x the progress made through it, so standing for ever at the edge of a dense vine band was worth more
-    than crossing it to a goal 10 m beyond (-23 against -71: tests/test_rewards.py), and the critics trained on it
-    froze there. eta / 4 and kappa 10 make crossing pay (+34 against -10) while pushing 2 m through a bush still
+    costs 17x the progress made through it, so standing for ever at the edge of a dense vine band is worth more
+    than crossing it to a goal 10 m beyond (-23 against -71: tests/unit/test_rewards.py), and critics trained on it
+    freeze there. eta / 4 and kappa 10 make crossing pay (+34 against -10) while pushing 2 m through a bush still
     loses to a 3 m detour (docs/data.md, docs/results/vapor-crossing-reward).
     """
 

@@ -33,7 +33,7 @@ origin. A simulator that casts every beam from the sensor centre (no vc_i) round
 ``round_trip_bound_m``: 1 mm of range quantisation, 0.0082 deg of arc, plus |vc_i| <= 11.2 mm of beam-origin offset.
 A sweep of 900 columns takes 150 packets (a real VLP-16 at 10 Hz sends about 76). Decoders that assume uniform
 rotation instead of per-block steps (velodyne-decoder does) read the emulator's stream with up to 0.06 deg of azimuth
-error; on a real sensor's uniform stream both agree (tests/test_vlp16.py checks ours against velodyne-decoder).
+error; on a real sensor's uniform stream both agree (tests/integration/test_vlp16.py checks ours against velodyne-decoder).
 """
 
 from __future__ import annotations

@@ -141,7 +141,7 @@ class OccupancyGrid:
         a bush is one prism of the bush's radius and height, a grass or vine stem one prism of circumradius
         max(radius, ``stem_min_radius_m``)). The dynamic stalks near the robot are invisible to rays (the static
         mesh stands for them), so nothing the LiDAR sees ever moves and no bending reach is needed.
-        If the scene builder changes its geometry this must follow: tests/test_lidar.py compares culled and full
+        If the scene builder changes its geometry this must follow: tests/integration/test_lidar.py compares culled and full
         scans of scenes built by SimBackend.
         """
         from spot_vapor.config.sim import VegetationConfig

@@ -1,6 +1,6 @@
 """Datasets as Minari datasets: `spot-vapor dataset --format minari` writes the .npz's episodes as SpotVapor-v0 steps,
 `minari.load_dataset` loads them, the round trip gives the .npz's training batches, and `train --dataset minari:NAME`
-trains from it. Synthetic logs written through the real RawLogWriter (tests/test_dataset.py's)."""
+trains from it. Synthetic logs written through the real RawLogWriter (tests/unit/test_dataset.py's)."""
 
 from __future__ import annotations
 
