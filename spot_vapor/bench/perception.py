@@ -1,7 +1,7 @@
 """`spot-vapor bench perception`: cost-map, goal-map and stability timings (medians, one core).
 
 Scan: a synthetic 16 x 1800 = 28,800-point VLP-16-like sweep (rings from -15 to +15 degrees, ranges from a seeded
-generator over ground, walls of vegetation and sky-misses) — the size the brief budgets at 1 ms for the three scan
+generator over ground, walls of vegetation and sky-misses) — a full scan, budgeted at 1 ms for the three scan
 maps. Keys:
     costmap_ms         compute_cost_maps (intensity + height + mean intensity, one binning pass), median
     costmap_p90_ms     its 90th percentile
@@ -19,8 +19,8 @@ import time
 import numba
 import numpy as np
 
-from spot_vapor.driver.types import NUM_JOINTS, RobotState, Scan
-from spot_vapor.perception.config import PerceptionConfig
+from spot_vapor.core.types import NUM_JOINTS, RobotState, Scan
+from spot_vapor.config.perception import PerceptionConfig
 from spot_vapor.perception.costmaps import compute_cost_maps, goal_map, goal_maps
 from spot_vapor.perception.memory import TerrainMemory
 from spot_vapor.perception.observation import Perception
@@ -81,7 +81,9 @@ def _state(k: int, rng) -> RobotState:
 
 def run(quick: bool = False) -> dict:
     repeats = 50 if quick else 500
-    config = PerceptionConfig()
+    # Eq. 4's sum maps, what this bench has always timed (so its numbers stay comparable); the shipped
+    # configuration makes mean maps, from the same binning pass (the mean intensity is computed either way).
+    config = PerceptionConfig(intensity_map="sum")
     points = synthetic_scan(0)
     result: dict = {"scan_points": int(points.shape[0]), "repeats": repeats, "numpy": np.__version__,
                     "numba": numba.__version__}

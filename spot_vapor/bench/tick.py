@@ -12,7 +12,7 @@ scorer, add an entry to SCORERS (name -> factory(config) -> Scorer); e.g. the cr
 ``vapor_onnx_skipped`` giving the reason where the [onnx] extra is not installed).
 
 The learned scorers are measured over a dense window (DENSE_WINDOW: 15 samples per axis, 225 candidates in either
-mode; the issue asks for 200+) and the critic also over the default window (``tick_vapor_default_ms``, 81 or 99
+mode: a window of 200+) and the critic also over the default window (``tick_vapor_default_ms``, 81 or 99
 candidates), so the figures say what the critic costs per candidate as well as per default tick.
 """
 
@@ -31,24 +31,24 @@ from spot_vapor.control.safety import Safety
 from spot_vapor.control.scorers import make_scorer
 from spot_vapor.control.scorers.base import best_index
 from spot_vapor.control.window import Planner
-from spot_vapor.driver.types import Scan
+from spot_vapor.core.types import Scan
 from spot_vapor.perception.observation import Perception
 
 def _vapor_bench_scorer(config, reencode: bool):
     """The critic: the shipped model if present, else untrained paper-sized networks (same speed). ``reencode``
     runs the encoder once per candidate, as the official code did, for tick_vapor_reencode_ms."""
-    from spot_vapor.control.scorers.vapor import bench_scorer
+    from spot_vapor.bench.models import bench_scorer
 
     return bench_scorer(config, reencode=reencode)
 
 
 def _vapor_onnx_bench_scorer(config):
-    """The same critic exported to ONNX (learning/onnx_export.py) and run by onnxruntime on one thread; None, with
+    """The same critic exported to ONNX (models/onnx_export.py) and run by onnxruntime on one thread; None, with
     the reason in the result, when onnx or onnxruntime is not installed."""
     import tempfile
 
     from spot_vapor.control.scorers.vapor_onnx import OnnxCritic, OnnxVaporScorer
-    from spot_vapor.learning.onnx_export import export_critic
+    from spot_vapor.models.onnx_export import export_critic
 
     with tempfile.TemporaryDirectory(prefix="spot-vapor-bench-") as folder:
         path = export_critic(_vapor_bench_scorer(config, reencode=False).model, Path(folder) / "critic.onnx")

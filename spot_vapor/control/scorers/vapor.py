@@ -1,7 +1,7 @@
 """The `vapor` scorer: Q_min of the exported critic over the planner's candidates (paper eq. 12: argmax).
 
 The state (maps, S_p) is encoded ONCE per tick and the features are broadcast over all K candidates; the critic
-head's state part is also computed once (learning/networks.py). Candidates arrive in physical units and are
+head's state part is also computed once (models/networks.py). Candidates arrive in physical units and are
 normalised by the model's action_scale (the velocity limits the training actions were divided by).
 
 Names: ``vapor`` (full model), ``vapor-no-proprio`` and ``vapor-no-attention`` (the paper's ablations; the model
@@ -17,8 +17,9 @@ import numpy as np
 import torch
 
 from spot_vapor.config import ConfigError
+from spot_vapor.control.scorers.base import Scorer
 from spot_vapor.control.scorers.model_checks import check_vapor_model, vapor_ablation
-from spot_vapor.learning.model_file import LoadedModel, load_model_file
+from spot_vapor.models.model_file import LoadedModel, load_model_file
 from spot_vapor.perception.observation import network_inputs
 
 SHIPPED_MODELS = Path(__file__).resolve().parents[2] / "data" / "models"
@@ -34,7 +35,7 @@ def observation_tensors(obs, device) -> tuple[torch.Tensor, torch.Tensor]:
     return torch.as_tensor(maps, device=device)[None], torch.as_tensor(prop, device=device)[None]
 
 
-class VaporScorer:
+class VaporScorer(Scorer):
     def __init__(self, model: LoadedModel, name: str = "vapor"):
         if model.critic is None:
             raise ConfigError(model.path, "critic", f"a {model.algo} model has no critic: the {name} scorer needs "
@@ -77,37 +78,3 @@ def build(name: str, config, model_path: str | None = None) -> VaporScorer:
     model = load_model_file(Path(model_path) if model_path else shipped_model_path(name))
     check_vapor_model(name, model, config)
     return VaporScorer(model, name)
-
-
-class ReencodingVaporScorer(VaporScorer):
-    """The official code's per-candidate encoding, for the tick_vapor_reencode_ms comparison only."""
-
-    def score(self, obs, candidates: np.ndarray) -> np.ndarray:
-        return self.score_reencoded(obs, candidates)
-
-
-def bench_scorer(config, reencode: bool = False) -> VaporScorer:
-    """A vapor scorer for speed measurements: the shipped model if there is one, else freshly initialised
-    paper-sized networks (the speed of a tick does not depend on the weights)."""
-    from spot_vapor.config import to_dict
-    from spot_vapor.learning.model_file import LoadedModel
-    from spot_vapor.learning.networks import ActionFrame, PolicyHead, TwinCritic, Variant
-
-    cls = ReencodingVaporScorer if reencode else VaporScorer
-    path = shipped_model_path("vapor")
-    if path.is_file():
-        return cls(load_model_file(path), "vapor")
-    torch.manual_seed(0)
-    network = config.learning.network
-    action_scale = np.array([1.0, 0.5, 0.8], np.float32)
-    frame = ActionFrame.of(action_scale, {"cell_size_m": config.perception.cell_size_m})
-    critic = TwinCritic(config.perception.map_size, network, Variant(), n_heads=1, frame=frame)
-    critic = critic.eval().requires_grad_(False)
-    perception = {key: getattr(config.perception, key) for key in ("map_size", "cell_size_m", "goal_weight")}
-    model = LoadedModel(path="<untrained>", meta={"algo": "cql-sac", "ablation": "none", "updates": 0,
-                                                  "network": to_dict(network), "action_scale": action_scale.tolist(),
-                                                  "map_size": config.perception.map_size, "perception": perception},
-                        algo="cql-sac", ablation="none", action_scale=action_scale,
-                        critic=critic, policy=PolicyHead(critic.feature_dim, network).eval(),
-                        policy_kind="critic-features", device=torch.device("cpu"))
-    return cls(model, "vapor")
