@@ -159,7 +159,7 @@ learning:
     ticks_per_transition: 5      # s -> s' spans 0.5 s: the planner's dt and command duration
     action_scale: null           # null: from control.limits -> (0.7 m/s, 0.5 m/s, 0.7 rad/s)
     on_bad_log: skip             # skip (warn, count, list) or error
-    standing_fraction: 0.05      # standing-still transitions (s' = s, a = 0) per driven one (docs/data.md)
+    standing_fraction: 0.0       # standing-still transitions (s' = s, a = 0) per driven one (docs/data.md)
   # Eqs. 7-10, scaled so rewards stay O(0.1)-O(10) per step.
   rewards:
     beta1: 1.0                   # r_goal

@@ -360,8 +360,9 @@ class DatasetConfig:
     # Bad or truncated logs: "skip" (warn, count, list them in the summary and meta) or "error" (stop, name the file).
     on_bad_log: str = "skip"
     # Standing-still transitions (s' = s, a = 0) added per driven transition, at ticks drawn uniformly from each
-    # episode: so the critic learns what holding still is worth instead of extrapolating it (0 = none).
-    standing_fraction: float = 0.05
+    # episode, so the critic fits what holding still is worth instead of extrapolating it. 0 (none) is the shipped
+    # recipe: at 0.05 the critic froze more in the loop, not less (docs/results/vapor-standing).
+    standing_fraction: float = 0.0
 
     def validate(self):
         problems = at_least(self, 1, "episodes_per_run")

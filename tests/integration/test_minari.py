@@ -15,8 +15,10 @@ from spot_vapor.datasets.dataset import DatasetError, OfflineDataset
 from support.logs import write_log as _write_log
 
 NAME = "spot-vapor/test-v0"
-# Maps of the synthetic logs' size, a few episodes per log, tiny networks for the training run.
-CONFIG = ("perception: {map_size: 16}\nlearning:\n  dataset: {episodes_per_run: 3}\n  batch_size: 16\n"
+# Maps of the synthetic logs' size, a few episodes per log (with standing-still transitions, which the Minari
+# dataset holds as one-step episodes), tiny networks for the training run.
+CONFIG = ("perception: {map_size: 16}\nlearning:\n  dataset: {episodes_per_run: 3, standing_fraction: 0.05}\n"
+          "  batch_size: 16\n"
           "  network: {head_hidden: [32, 32], proprio_hidden: [16, 16], action_hidden: [16, 16]}\n"
           "  train: {checkpoint_every: 2, log_every: 1}\n")
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The critic on standing-still transitions: the operator logs' dataset with them (learning.dataset.standing_fraction,
-# default 0.05), CQL-SAC at the shipped budget, the paired probes in both settings, the exam, then the two ablations.
+# The critic on standing-still transitions: the operator logs' dataset with them (learning.dataset.standing_fraction
+# 0.05: standing.yaml), CQL-SAC at the shipped budget, the paired probes in both settings, the exam, then the two ablations.
 # Every step is resumable: rerun after any stop and it goes on where it was.
 #   bash docs/results/vapor-standing/pipeline.sh       # from the repository root, in the project's environment
 # LOGS: the raw logs (docs/data.md, "Reproducing the shipped models' data"); RUNS: outputs.
@@ -11,7 +11,8 @@ UPDATES=${UPDATES:-2000}
 THREADS=${THREADS:-2}
 data="$RUNS/dataset-standing.npz"
 
-[ -f "$data" ] || spot-vapor dataset --logs "$LOGS" --out "$data" --seed 0
+[ -f "$data" ] || spot-vapor dataset --logs "$LOGS" --out "$data" --seed 0 \
+    --config docs/results/vapor-standing/standing.yaml
 
 train() {   # ablation
     local out="$RUNS/vapor-standing-$1" resume=()
