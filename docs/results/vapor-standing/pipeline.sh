@@ -25,7 +25,7 @@ train() {   # ablation
 train none
 for setting in local system; do
     out="$RUNS/eval-standing-$setting"
-    [ -f "$out/trials.jsonl" ] && [ -f "$out/report.md" ] && continue
+    [ -f "$out/trials.jsonl" ] && [ -f "$out/table.md" ] && continue
     spot-vapor eval --methods vapor --model "vapor=$RUNS/vapor-standing-none/model.pt" --trials 2 \
         --setting "$setting" --workers 2 --seed 0 --out "$out"
 done
