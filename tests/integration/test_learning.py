@@ -392,7 +392,7 @@ def test_resume_after_interruption_gives_the_same_weights_as_an_uninterrupted_ru
     for module in a:
         for name, tensor in a[module].items():
             assert torch.equal(tensor, b[module][name]), f"{module}.{name} differs after resume"
-    # metrics: every log_every updates plus the end of each sitting, never a row twice
+    # metrics: every log_every updates plus the end of each run, never a row twice
     rows = [json.loads(line) for line in (tmp_path / "b" / "metrics.jsonl").read_text().splitlines()]
     assert [r["update"] for r in rows] == [2, 3, 4, 6]
 
