@@ -1,36 +1,5 @@
 #!/usr/bin/env bash
 # The critic on five times the cost of time (eq. 10, epsilon 0.05: config.yaml), so that standing still loses by
-# more than the critic resolves (../vapor-standing): CQL-SAC at the shipped budget, the paired probes in both
-# settings, the exam, then the two ablations.
-# Every step is resumable: rerun after any stop and it goes on where it was.
-#   bash docs/results/vapor-time-cost/pipeline.sh       # from the repository root, in the project's environment
-# LOGS: the raw logs (docs/data.md, "Reproducing the shipped models' data"); RUNS: outputs.
-set -euo pipefail
-LOGS=${LOGS:-runs/logs-now}
-RUNS=${RUNS:-runs}
-UPDATES=${UPDATES:-2000}
-THREADS=${THREADS:-2}
-data="$RUNS/dataset-time-cost.npz"
-
-[ -f "$data" ] || spot-vapor dataset --logs "$LOGS" --out "$data" --seed 0 \
-    --config docs/results/vapor-time-cost/config.yaml
-
-train() {   # ablation
-    local out="$RUNS/vapor-time-cost-$1" resume=()
-    [ -f "$out/model.pt" ] && return
-    [ -f "$out/checkpoint.pt" ] && resume=(--resume)
-    spot-vapor train --dataset "$data" --algo cql-sac --ablation "$1" --out "$out" --updates "$UPDATES" --seed 0 \
-        --threads "$THREADS" --no-progress "${resume[@]}"
-}
-
-train none
-for setting in local system; do
-    out="$RUNS/eval-time-cost-$setting"
-    [ -f "$out/trials.jsonl" ] && [ -f "$out/table.md" ] && continue
-    spot-vapor eval --methods vapor --model "vapor=$RUNS/vapor-time-cost-none/model.pt" --trials 2 \
-        --setting "$setting" --workers 2 --seed 0 --out "$out"
-done
-[ -f "$RUNS/exam-time-cost/exam.json" ] || spot-vapor exam --model "$RUNS/vapor-time-cost-none/model.pt" \
-    --situations 10 --seed 0 --out "$RUNS/exam-time-cost"
-train no-proprio
-train no-attention
+# more than the critic resolves (../vapor-standing), through ../critic-pipeline.sh.
+# From the repository root: bash docs/results/vapor-time-cost/pipeline.sh
+NAME=time-cost CONFIG=docs/results/vapor-time-cost/config.yaml exec bash docs/results/critic-pipeline.sh
