@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
 # One CQL-SAC critic trained in chunks of STEP updates up to UNTIL, each chunk's model kept as model-N.pt and probed
-# as ../critic-pipeline.sh probes (seed 0, trials 0 and 1 of the default worlds, both settings). Resumable: rerun
+# as critic-pipeline.sh probes (seed 0, trials 0 and 1 of the default worlds, both settings). Resumable: rerun
 # after any stop and it goes on where it was.
 #   NAME=tag DATA=dataset.npz [CONFIG=train.yaml] [FROM=run-dir] bash docs/results/critic-chunks.sh
 # FROM: a finished run whose checkpoint and metrics this one starts from (its updates must be below the first
 # chunk's). Outputs under RUNS: vapor-NAME/ (checkpoint, metrics, model-N.pt), eval-NAME-N-{local,system}/.
 set -euo pipefail
 : "${NAME:?NAME names the run}" "${DATA:?DATA is the dataset}"
+source "$(dirname "$0")/critic-steps.sh"
 RUNS=${RUNS:-runs}
-THREADS=${THREADS:-2}
 STEP=${STEP:-2000}
 UNTIL=${UNTIL:-30000}
 CONFIG=${CONFIG:-configs/default.yaml}
@@ -24,16 +24,8 @@ fi
 for ((n = start + STEP; n <= UNTIL; n += STEP)); do
     model="$out/model-$n.pt"
     if [ ! -f "$model" ]; then
-        resume=()
-        [ -f "$out/checkpoint.pt" ] && resume=(--resume)
-        spot-vapor train --dataset "$DATA" --algo cql-sac --ablation none --out "$out" --updates "$n" --seed 0 \
-            --threads "$THREADS" --no-progress --config "$CONFIG" "${resume[@]}"
+        train_critic "$out" "$DATA" none "$n" --config "$CONFIG"
         cp "$out/model.pt" "$model.tmp" && mv "$model.tmp" "$model"
     fi
-    for setting in local system; do
-        eval_out="$RUNS/eval-$NAME-$n-$setting"
-        [ -f "$eval_out/trials.jsonl" ] && [ -f "$eval_out/table.md" ] && continue
-        spot-vapor eval --methods vapor --model "vapor=$model" --trials 2 --setting "$setting" --workers 2 \
-            --seed 0 --out "$eval_out"
-    done
+    probe_critic "$model" "$RUNS/eval-$NAME-$n"
 done
